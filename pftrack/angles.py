@@ -1,0 +1,73 @@
+"""The one angle-wrap helper and circular operations on angles in degrees."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_deg(a):
+    """Wrap angles in degrees to the interval (-180, 180].
+
+    Parameters
+    ----------
+    a : array_like
+        Angles in degrees.
+
+    Returns
+    -------
+    numpy.ndarray or float
+        The same angles wrapped to (-180, 180].
+    """
+    a = np.asarray(a, dtype=float)
+    w = np.mod(a + 180.0, 360.0) - 180.0
+    # np.mod maps +180 to -180; the convention keeps +180 and excludes -180.
+    w = np.where(w == -180.0, 180.0, w)
+    return w if w.ndim else float(w)
+
+
+def angle_diff_deg(a, b):
+    """Wrapped difference ``a - b`` of angles in degrees, in (-180, 180]."""
+    return wrap_deg(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+
+
+def circular_mean_deg(a, axis=0, weights=None):
+    """Circular mean of angles in degrees along ``axis`` (optionally weighted)."""
+    r = np.deg2rad(np.asarray(a, dtype=float))
+    if weights is None:
+        s, c = np.sin(r).mean(axis=axis), np.cos(r).mean(axis=axis)
+    else:
+        w = np.asarray(weights, dtype=float)
+        s = np.average(np.sin(r), axis=axis, weights=w)
+        c = np.average(np.cos(r), axis=axis, weights=w)
+    return wrap_deg(np.rad2deg(np.arctan2(s, c)))
+
+
+def interp_circular_deg(t_new, t, a):
+    """Interpolate angle series on the circle.
+
+    Linear interpolation of the unwrapped series, so the interpolant takes the
+    short way round between neighbouring samples and never jumps across the wrap.
+
+    Parameters
+    ----------
+    t_new : (M,) array_like
+        Times at which to evaluate.
+    t : (F,) array_like
+        Increasing sample times.
+    a : (F, ...) array_like
+        Angles in degrees at ``t``; trailing axes are interpolated independently.
+
+    Returns
+    -------
+    numpy.ndarray
+        (M, ...) interpolated angles wrapped to (-180, 180].
+    """
+    t = np.asarray(t, dtype=float)
+    t_new = np.asarray(t_new, dtype=float)
+    a = np.asarray(a, dtype=float)
+    un = np.rad2deg(np.unwrap(np.deg2rad(a), axis=0))
+    flat = un.reshape(len(t), -1)
+    out = np.empty((len(t_new), flat.shape[1]))
+    for j in range(flat.shape[1]):
+        out[:, j] = np.interp(t_new, t, flat[:, j])
+    return wrap_deg(out.reshape((len(t_new),) + a.shape[1:]))

@@ -1,0 +1,1 @@
+"""The embedded generative gait model: fitted from mocap, sampled into walks."""
