@@ -21,6 +21,7 @@ from .motion3d import RENDER_JOINT_INDEX, Motion3D
 from .pose import JOINTS, N_BONES, angles_from_joints, forward_kinematics
 
 _UP = np.array([0.0, 1.0, 0.0])
+_STRIDE_S = 1.1  # typical walking stride period (two steps), seconds
 _POSE_JOINTS = np.array([RENDER_JOINT_INDEX[j] for j in JOINTS])
 _FOOT_JOINTS = np.array([RENDER_JOINT_INDEX[j] for j in ("l_ankle", "r_ankle", "l_toe", "r_toe")])
 
@@ -28,9 +29,10 @@ _FOOT_JOINTS = np.array([RENDER_JOINT_INDEX[j] for j in ("l_ankle", "r_ankle", "
 def walking_direction(motion: Motion3D) -> np.ndarray:
     """Unit horizontal walking direction of a world-frame motion (Y up).
 
-    The principal axis of the root's floor trajectory (total least squares, so
-    the lateral sway of each step does not tilt it), signed by the net
-    displacement from first to last frame.
+    The principal axis (total least squares) of the root's floor trajectory,
+    signed by the net displacement. The trajectory is first averaged over a
+    sliding window of one stride (about 1.1 s) so that the lateral sway of the
+    steps, cut off mid-cycle at the ends of a trial, does not tilt the axis.
 
     Raises
     ------
@@ -42,6 +44,10 @@ def walking_direction(motion: Motion3D) -> np.ndarray:
     if np.linalg.norm(disp) < 0.2:
         raise PftrackError(f"{motion.name or 'motion'}: the root moves only "
                            f"{np.linalg.norm(disp):.2f} m; cannot estimate a walking direction")
+    win = int(round(_STRIDE_S * motion.fps))
+    if len(xz) >= 2 * win > 2:
+        kernel = np.ones(win) / win
+        xz = np.stack([np.convolve(xz[:, k], kernel, mode="valid") for k in range(2)], axis=1)
     c = xz - xz.mean(axis=0)
     _, _, vt = np.linalg.svd(c, full_matrices=False)
     d = vt[0]

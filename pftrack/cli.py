@@ -1,0 +1,226 @@
+"""The ``pftrack`` command line: argument parsing and thin handlers, no algorithms.
+
+Errors a user can cause are printed in one line and give exit status 2;
+``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .errors import PftrackError
+
+EXIT_USAGE = 2
+
+
+def _positive_float(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{s!r} is not a number") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {s}")
+    return v
+
+
+def _positive_int(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{s!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {s}")
+    return v
+
+
+def _say(args, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg, file=sys.stderr)
+
+
+# -- shapes ------------------------------------------------------------------------------------
+
+def _shapes_from_args(args) -> list:
+    from .render.shapes import default_shapes, get_shape, shape_from_json
+
+    if getattr(args, "shape_file", None):
+        return [shape_from_json(p) for p in args.shape_file]
+    if getattr(args, "shape", None):
+        return [get_shape(args.shape)]
+    shapes = default_shapes()
+    n = getattr(args, "shapes", None)
+    if n is not None:
+        if n > len(shapes):
+            raise PftrackError(f"--shapes {n}: there are only {len(shapes)} default shapes")
+        shapes = shapes[:n]
+    return shapes
+
+
+# -- db ----------------------------------------------------------------------------------------
+
+def cmd_db_build(args) -> int:
+    from .database import build_database
+    from .sources import default_motions, motions_from_folders
+
+    t0 = time.perf_counter()
+    if args.default:
+        motions = default_motions(args.walks, args.seconds, args.fps, seed=args.seed)
+        source = "embedded gait model"
+    else:
+        motions = motions_from_folders(args.mocap)
+        source = ", ".join(str(p) for p in args.mocap)
+    shapes = _shapes_from_args(args)
+    t1 = time.perf_counter()
+    db = build_database(motions, shapes, fps=args.fps, height_px=args.height, jobs=args.jobs)
+    db.meta.update(source=source, seed=args.seed if args.default else None)
+    db.save(args.out)
+    t2 = time.perf_counter()
+    _say(args, f"wrote {args.out}: {len(db)} frames, {len(db.sequences)} sequences "
+               f"({len(motions)} motions x {len(shapes)} shapes) at {args.fps:g} fps; "
+               f"read {t1 - t0:.1f} s, built {t2 - t1:.1f} s")
+    return 0
+
+
+def cmd_db_info(args) -> int:
+    from .database import MotionDatabase
+
+    db = MotionDatabase.load(args.db)
+    info = {"frames": len(db), "sequences": len(db.sequences), "motions": len(db.motions),
+            "shapes": sorted({s.shape for s in db.sequences}), "fps": db.fps, "meta": db.meta}
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+# -- render ------------------------------------------------------------------------------------
+
+def cmd_render(args) -> int:
+    from .mocap.load import load_motion
+    from .outputs import write_render
+    from .render.renderer import render_sequence
+    from .render.shapes import apply_shape
+    from .motion3d import resample
+    from .sideview import to_camera
+
+    motion = load_motion(args.motion, asf=args.asf, fps=args.source_fps)
+    cam = to_camera(motion)
+    if args.fps:
+        cam = resample(cam, args.fps)
+    (shape,) = _shapes_from_args(args) if (args.shape or args.shape_file) else _default_shape()
+    cam = apply_shape(cam, shape)
+    result = render_sequence(cam, shape, height_px=args.height, parts=args.parts)
+    write_render(args.out, result, cam, shape, source=str(args.motion))
+    _say(args, f"wrote {result.masks.shape[0]} frames ({result.masks.shape[2]}x"
+               f"{result.masks.shape[1]} px) to {args.out}")
+    return 0
+
+
+def _default_shape():
+    from .render.shapes import default_shapes
+
+    return [default_shapes()[0]]
+
+
+# -- gait --------------------------------------------------------------------------------------
+
+def cmd_gait_fit(args) -> int:
+    from .gait.fit import fit_from_folder
+
+    model = None
+    for folder in args.mocap:
+        if not Path(folder).is_dir():
+            raise PftrackError(f"mocap folder not found: {folder}")
+    model = fit_from_folder(args.mocap[0]) if len(args.mocap) == 1 else fit_from_folder(args.mocap)
+    out = args.out or _default_gait_path()
+    model.save(out)
+    _say(args, f"wrote gait model to {out}")
+    return 0
+
+
+def _default_gait_path() -> Path:
+    return Path(__file__).resolve().parent / "data" / "gait_model.json"
+
+
+# -- parser ------------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="pftrack",
+        description="Track the 2D pose of a walking person in side-view video "
+                    "(local models of Wang et al., annealed particle search).")
+    p.add_argument("--version", action="version", version=f"pftrack {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    db = sub.add_parser("db", help="build or inspect a motion database")
+    dbs = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND")
+    dbs.required = True
+    b = dbs.add_parser("build", help="build a motion database from mocap or the embedded gait model")
+    src = b.add_mutually_exclusive_group(required=True)
+    src.add_argument("--mocap", nargs="+", metavar="DIR", help="mocap folder(s) (trials.csv, AMC+ASF, BVH)")
+    src.add_argument("--default", action="store_true", help="sample walks from the embedded gait model")
+    b.add_argument("--fps", type=_positive_float, required=True, help="target frame rate")
+    sh = b.add_mutually_exclusive_group()
+    sh.add_argument("--shapes", type=_positive_int, metavar="N", help="use the first N default body shapes (default: all 15)")
+    sh.add_argument("--shape-file", nargs="+", metavar="S.json", help="body shape JSON spec(s)")
+    b.add_argument("--out", required=True, metavar="DB.npz", help="output database file")
+    b.add_argument("--height", type=_positive_float, default=100, metavar="PX",
+                   help="person height in pixels for the silhouette features (default 100)")
+    b.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default 2)")
+    b.add_argument("--walks", type=_positive_int, default=20, help="--default: number of sampled walks (default 20)")
+    b.add_argument("--seconds", type=_positive_float, default=4.0, help="--default: seconds per walk (default 4)")
+    b.add_argument("--seed", type=int, default=0, help="--default: random seed (default 0)")
+    b.set_defaults(func=cmd_db_build)
+    i = dbs.add_parser("info", help="describe a motion database file")
+    i.add_argument("db", metavar="DB.npz")
+    i.set_defaults(func=cmd_db_info)
+
+    r = sub.add_parser("render", help="render a mocap trial as binary silhouettes with true poses")
+    r.add_argument("--motion", required=True, metavar="FILE", help=".amc (with --asf) or .bvh file")
+    r.add_argument("--asf", metavar="FILE", help="ASF skeleton of an .amc motion")
+    r.add_argument("--source-fps", type=_positive_float, metavar="F",
+                   help="frame rate of the motion file (default: 120 for AMC, the BVH frame time)")
+    rs = r.add_mutually_exclusive_group()
+    rs.add_argument("--shape", metavar="NAME", help="a default body shape by name (see docs/renderer.md)")
+    rs.add_argument("--shape-file", nargs=1, metavar="S.json", help="a body shape JSON spec")
+    r.add_argument("--fps", type=_positive_float, metavar="F", help="output frame rate (default: the source's)")
+    r.add_argument("--height", type=_positive_float, default=200, metavar="PX",
+                   help="person height in pixels (default 200)")
+    r.add_argument("--parts", action="store_true", help="also write per-part masks")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    r.set_defaults(func=cmd_render)
+
+    g = sub.add_parser("gait", help="the embedded generative gait model")
+    gs = g.add_subparsers(dest="gait_command", metavar="SUBCOMMAND")
+    gs.required = True
+    gf = gs.add_parser("fit", help="fit the gait model from mocap trials")
+    gf.add_argument("--mocap", nargs="+", required=True, metavar="DIR", help="mocap folder(s)")
+    gf.add_argument("--out", metavar="FILE", help="output JSON (default: the package's gait_model.json)")
+    gf.set_defaults(func=cmd_gait_fit)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``pftrack`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except PftrackError as e:
+        if args.debug:
+            raise
+        print(f"pftrack: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("pftrack: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
