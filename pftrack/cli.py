@@ -130,11 +130,9 @@ def _default_shape():
 def cmd_gait_fit(args) -> int:
     from .gait.fit import fit_from_folder
 
-    model = None
-    for folder in args.mocap:
-        if not Path(folder).is_dir():
-            raise PftrackError(f"mocap folder not found: {folder}")
-    model = fit_from_folder(args.mocap[0]) if len(args.mocap) == 1 else fit_from_folder(args.mocap)
+    if not Path(args.mocap).is_dir():
+        raise PftrackError(f"mocap folder not found: {args.mocap}")
+    model = fit_from_folder(args.mocap)
     out = args.out or _default_gait_path()
     model.save(out)
     _say(args, f"wrote gait model to {out}")
@@ -143,6 +141,18 @@ def cmd_gait_fit(args) -> int:
 
 def _default_gait_path() -> Path:
     return Path(__file__).resolve().parent / "data" / "gait_model.json"
+
+
+# -- demo ------------------------------------------------------------------------------------
+
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    r = run_demo(args.out, n_frames=args.frames, seed=args.seed)
+    print(f"demo: {r['frames']} frames of a held-out walk (shape {r['shape']}) in {args.out}/frames, "
+          f"truth in {args.out}/truth.csv; embedded database {r['database_frames']} frames; "
+          f"{r['seconds_render'] + r['seconds_database']:.1f} s")
+    return 0
 
 
 # -- parser ------------------------------------------------------------------------------------
@@ -155,13 +165,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"pftrack {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    # The same flags after the subcommand; SUPPRESS keeps them from resetting the top level's.
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show tracebacks on errors")
+    common.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="print nothing but errors")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    db = sub.add_parser("db", help="build or inspect a motion database")
+    db = sub.add_parser("db", parents=[common], help="build or inspect a motion database")
     dbs = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND")
     dbs.required = True
-    b = dbs.add_parser("build", help="build a motion database from mocap or the embedded gait model")
+    b = dbs.add_parser("build", parents=[common], help="build a motion database from mocap or the embedded gait model")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--mocap", nargs="+", metavar="DIR", help="mocap folder(s) (trials.csv, AMC+ASF, BVH)")
     src.add_argument("--default", action="store_true", help="sample walks from the embedded gait model")
@@ -177,11 +193,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=_positive_float, default=4.0, help="--default: seconds per walk (default 4)")
     b.add_argument("--seed", type=int, default=0, help="--default: random seed (default 0)")
     b.set_defaults(func=cmd_db_build)
-    i = dbs.add_parser("info", help="describe a motion database file")
+    i = dbs.add_parser("info", parents=[common], help="describe a motion database file")
     i.add_argument("db", metavar="DB.npz")
     i.set_defaults(func=cmd_db_info)
 
-    r = sub.add_parser("render", help="render a mocap trial as binary silhouettes with true poses")
+    r = sub.add_parser("render", parents=[common], help="render a mocap trial as binary silhouettes with true poses")
     r.add_argument("--motion", required=True, metavar="FILE", help=".amc (with --asf) or .bvh file")
     r.add_argument("--asf", metavar="FILE", help="ASF skeleton of an .amc motion")
     r.add_argument("--source-fps", type=_positive_float, metavar="F",
@@ -196,11 +212,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, metavar="DIR", help="output folder")
     r.set_defaults(func=cmd_render)
 
-    g = sub.add_parser("gait", help="the embedded generative gait model")
+    d = sub.add_parser("demo", parents=[common], help="the main job on the embedded default (no data needed)")
+    d.add_argument("--out", default="pftrack_demo", metavar="DIR", help="output folder (default pftrack_demo)")
+    d.add_argument("--frames", type=_positive_int, default=90, metavar="N", help="frames to render (default 90)")
+    d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.set_defaults(func=cmd_demo)
+
+    g = sub.add_parser("gait", parents=[common], help="the embedded generative gait model")
     gs = g.add_subparsers(dest="gait_command", metavar="SUBCOMMAND")
     gs.required = True
-    gf = gs.add_parser("fit", help="fit the gait model from mocap trials")
-    gf.add_argument("--mocap", nargs="+", required=True, metavar="DIR", help="mocap folder(s)")
+    gf = gs.add_parser("fit", parents=[common], help="fit the gait model from mocap trials")
+    gf.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF, BVH)")
     gf.add_argument("--out", metavar="FILE", help="output JSON (default: the package's gait_model.json)")
     gf.set_defaults(func=cmd_gait_fit)
     return p

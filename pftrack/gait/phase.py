@@ -27,7 +27,7 @@ def upward_crossings(signal, fps: float, hysteresis: float = _HYSTERESIS) -> np.
     Parameters
     ----------
     signal : (F,) array_like
-        Samples at ``fps``; its mean is removed first.
+        Samples at ``fps``; its mean over the complete cycles is removed first.
     fps : float
         Sample rate; the first sample is at time 0.
     hysteresis : float
@@ -40,8 +40,17 @@ def upward_crossings(signal, fps: float, hysteresis: float = _HYSTERESIS) -> np.
         Crossing times in seconds, increasing, located by linear interpolation
         between the two samples that straddle zero.
     """
-    s = np.asarray(signal, dtype=float)
-    s = s - s.mean()
+    raw = np.asarray(signal, dtype=float)
+    times = _crossings(raw - raw.mean(), fps, hysteresis)
+    if len(times) >= 2:
+        # The mean over a partial cycle is biased by the unfinished part;
+        # re-centre on the mean over the complete cycles and detect again.
+        i0, i1 = int(np.ceil(times[0] * fps)), int(np.floor(times[-1] * fps))
+        times = _crossings(raw - raw[i0:i1 + 1].mean(), fps, hysteresis)
+    return times
+
+
+def _crossings(s: np.ndarray, fps: float, hysteresis: float) -> np.ndarray:
     band = hysteresis * s.std()
     times: list[float] = []
     armed = False  # the signal has been below -band since the last crossing

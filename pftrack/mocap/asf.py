@@ -48,6 +48,14 @@ def read_lines(path: str | Path) -> list[str]:
     return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
+def last_line(lines: list[str]) -> int:
+    """1-based number of the last non-blank line (1 for an empty file): where a truncated file ends."""
+    for i in range(len(lines), 0, -1):
+        if lines[i - 1].strip():
+            return i
+    return 1
+
+
 def strip_comment(line: str) -> str:
     """The line without a ``# ...`` comment and surrounding whitespace."""
     i = line.find("#")
@@ -208,7 +216,8 @@ def read_asf(path: str | Path) -> Skeleton:
         body.append((key, lineno, content))
     for required in ("root",):
         if required not in seen:
-            raise ParseError(path, f"missing section :{required}")
+            raise ParseError(path, f"missing section :{required}"
+                             + (" (empty file)" if not body else ""), line=last_line(lines))
     # :units first: it decides how angles in :root and :bonedata are read.
     for key, lineno, content in body:
         if key == "units":
@@ -231,7 +240,7 @@ def read_asf(path: str | Path) -> Skeleton:
         else:
             raise ParseError(path, f"unknown section :{key}", line=lineno)
     if skel.bones and "hierarchy" not in seen:
-        raise ParseError(path, "missing section :hierarchy")
+        raise ParseError(path, "missing section :hierarchy", line=last_line(lines))
     _check_tree(path, skel)
     return skel
 
@@ -441,4 +450,4 @@ def _check_tree(path, skel: Skeleton) -> None:
         cur = skel.bones[cur].parent
         if cur is None:
             raise ParseError(path, f"bone {chain[-1]!r} is not in the hierarchy", line=skel.bones[chain[-1]].line)
-    raise ParseError(path, f"hierarchy has a cycle: {' -> '.join(chain + [cur])}")
+    raise ParseError(path, f"hierarchy has a cycle: {' -> '.join(chain + [cur])}", line=b.line)

@@ -1,0 +1,16 @@
+"""The image likelihood E_lik of the paper's Eq. (13) on numba kernels.
+
+``SilhouetteLikelihood(observed_roi_mask).score(polys)`` gives the energies of
+P posed body models (P, M, K, 2 polygons in region pixels); ``make_roi`` crops
+and scales an observed frame silhouette to the region; ``rasterize`` and
+``distance_transform`` are the project's one rasteriser and one distance
+transform. See ``docs/likelihood.md``.
+"""
+
+from .api import COORD_LIMIT, SilhouetteLikelihood, distance_transform, invalid_energy, rasterize
+from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, Roi, canonical_scale, make_roi
+
+__all__ = [
+    "COORD_LIMIT", "DEFAULT_HEIGHT", "DEFAULT_MARGIN", "Roi", "SilhouetteLikelihood",
+    "canonical_scale", "distance_transform", "invalid_energy", "make_roi", "rasterize",
+]

@@ -1,0 +1,57 @@
+"""E_lik of Eq. (13) for many particles at once (numba parallel kernel).
+
+Per particle: validate the vertices, rasterise the union of its polygons,
+distance-transform the model silhouette, and accumulate the squared
+difference with the observed DT on the fly (the model DT is never stored).
+Particles are independent and each sums its pixels in a fixed order, so the
+result does not depend on the number of threads.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._edt import _column_pass, _envelope
+from ._raster import _rasterize_union, _vertices_ok
+
+
+@numba.njit(cache=True, nogil=True)
+def _energy_one(polys, ci, limit, invalid, mask, g, cnt, xs, ws, cols, v, z):
+    """Energy of one pose (M, K, 2) against the observed DT ``ci`` (H, W)."""
+    if not _vertices_ok(polys, limit):
+        return invalid
+    _rasterize_union(polys, mask, cnt, xs, ws)
+    ncols = _column_pass(mask, g, cols)
+    if ncols == 0:
+        return invalid
+    H, W = mask.shape
+    acc = 0.0
+    for y in range(H):
+        grow = g[y]
+        _envelope(grow, cols, ncols, v, z)
+        k = 0
+        cirow = ci[y]
+        for p in range(W):
+            while z[k + 1] < p:
+                k += 1
+            r = v[k]
+            gr = grow[r]
+            e = math.sqrt((p - r) * (p - r) + gr * gr) - cirow[p]
+            acc += e * e
+    return acc / (H * W)
+
+
+@numba.njit(parallel=True, cache=True)
+def _score_kernel(polys, ci, limit, invalid, masks, gs, cnts, xss, wss, colss, vs, zs, out):
+    """Energies of P poses ``polys`` (P, M, K, 2) into ``out`` (P,).
+
+    Scratch arrays have a leading thread axis (>= the number of threads) and
+    are indexed by ``numba.get_thread_id()``: nothing is allocated per particle.
+    """
+    for i in numba.prange(polys.shape[0]):
+        t = numba.get_thread_id()
+        out[i] = _energy_one(polys[i], ci, limit, invalid, masks[t], gs[t], cnts[t],
+                             xss[t], wss[t], colss[t], vs[t], zs[t])

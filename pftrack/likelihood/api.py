@@ -1,0 +1,206 @@
+"""Public entry points of the silhouette likelihood (thin wrappers over the kernels)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ..errors import PftrackError
+from ._edt import _edt_kernel
+from ._energy import _score_kernel
+from ._raster import _rasterize_union
+
+#: Vertices farther than this (pixels, per axis, from the ROI origin) make a
+#: pose invalid; it keeps every float->int conversion of the rasteriser safe.
+COORD_LIMIT = 1.0e6
+
+
+def invalid_energy(shape) -> float:
+    """The energy given to invalid poses on a region of ``shape`` (H, W).
+
+    ``H**2 + W**2``: both DTs lie in ``[0, sqrt((H-1)**2 + (W-1)**2)]`` so every
+    valid energy is at most ``(H-1)**2 + (W-1)**2``, strictly less. It is
+    finite, so ``exp(-beta * E)`` weights just underflow to 0.
+    """
+    h, w = shape
+    return float(h * h + w * w)
+
+
+def _as_mask(mask, name="mask") -> np.ndarray:
+    a = np.asarray(mask)
+    if a.ndim != 2 or a.shape[0] < 1 or a.shape[1] < 1:
+        raise ValueError(f"{name} must be a non-empty 2-D array (H, W), got shape {a.shape}")
+    if a.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be boolean or numeric, got dtype {a.dtype}")
+    return np.ascontiguousarray(a != 0, dtype=np.uint8)
+
+
+def _as_shape(shape) -> tuple[int, int]:
+    try:
+        h, w = (int(s) for s in shape)
+    except (TypeError, ValueError):
+        raise ValueError(f"shape must be (H, W), got {shape!r}") from None
+    if h < 1 or w < 1:
+        raise ValueError(f"shape must be positive, got {(h, w)}")
+    return h, w
+
+
+def _as_polys(polys, ndim: int) -> np.ndarray:
+    a = np.asarray(polys)
+    if a.dtype.kind not in "biuf":
+        raise TypeError(f"polygon vertices must be real numbers, got dtype {a.dtype}")
+    layout = "(P, M, K, 2)" if ndim == 4 else "(M, K, 2)"
+    if a.ndim != ndim or a.shape[-1] != 2:
+        raise ValueError(f"polygons must be an array {layout} of (x, y) vertices, got shape {a.shape}")
+    if a.shape[-2] < 3 or a.shape[-3] < 1:
+        raise ValueError(f"polygons need M >= 1 polygons of K >= 3 vertices, got shape {a.shape}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+class _Scratch:
+    """Per-polygon-raster and per-DT work arrays, ``n`` copies (one per thread)."""
+
+    def __init__(self, n: int, shape, k: int):
+        h, w = shape
+        self.k = k
+        self.mask = np.zeros((n, h, w), np.uint8)
+        self.g = np.zeros((n, h, w), np.int32)
+        self.cnt = np.zeros((n, h), np.int32)
+        self.xs = np.zeros((n, h, k), np.float64)
+        self.ws = np.zeros((n, h, k), np.int8)
+        self.cols = np.zeros((n, w), np.int32)
+        self.v = np.zeros((n, w), np.int32)
+        self.z = np.zeros((n, w + 1), np.float64)
+
+
+def rasterize(polys, shape) -> np.ndarray:
+    """Rasterise the union of closed polygons.
+
+    Parameters
+    ----------
+    polys : (M, K, 2) or (K, 2) array_like
+        M closed polygons of K vertices (x right, y down, pixel centres at
+        integer coordinates); the last vertex joins the first.
+    shape : (int, int)
+        Output (H, W).
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) uint8, 1 where a pixel centre is inside some polygon (nonzero
+        winding, half-open ties: see ``docs/likelihood.md``).
+    """
+    a = np.asarray(polys)
+    if a.ndim == 2:
+        a = a[None]
+    a = _as_polys(a, 3)
+    h, w = _as_shape(shape)
+    s = _Scratch(1, (h, w), a.shape[1])
+    out = np.empty((h, w), np.uint8)
+    if not np.isfinite(a).all():
+        raise ValueError("polygon vertices must be finite")
+    # Clipping to the limit only moves vertices that are far off the grid anyway.
+    a = np.clip(a, -COORD_LIMIT, COORD_LIMIT)
+    _rasterize_union(a, out, s.cnt[0], s.xs[0], s.ws[0])
+    return out
+
+
+def distance_transform(mask) -> np.ndarray:
+    """Exact Euclidean distance of every pixel to the nearest nonzero pixel.
+
+    Parameters
+    ----------
+    mask : (H, W) array_like
+        Silhouette; nonzero is foreground.
+
+    Returns
+    -------
+    numpy.ndarray
+        (H, W) float64, 0 on the silhouette; all ``inf`` for an empty mask.
+        Equals ``scipy.ndimage.distance_transform_edt(mask == 0)``.
+    """
+    m = _as_mask(mask)
+    h, w = m.shape
+    out = np.empty((h, w), np.float64)
+    _edt_kernel(m, np.empty((h, w), np.int32), np.empty(w, np.int32),
+                np.empty(w, np.int32), np.empty(w + 1, np.float64), out)
+    return out
+
+
+class SilhouetteLikelihood:
+    """E_lik of the paper's Eq. (13) against one observed silhouette.
+
+    ``E = mean over the region of (C_M - C_I)**2`` with ``C_I`` the distance
+    transform of the observed mask and ``C_M`` that of the rasterised model.
+
+    Parameters
+    ----------
+    observed_mask : (H, W) array_like
+        The observed silhouette in region-of-interest pixels (see
+        :func:`pftrack.likelihood.roi.make_roi`). The region is the whole array.
+    roi : pftrack.likelihood.roi.Roi, optional
+        The frame-to-region map the mask came from, kept for callers that
+        build polygons in frame coordinates (``roi.to_roi``).
+
+    Raises
+    ------
+    pftrack.errors.PftrackError
+        The observed mask has no foreground pixel.
+    """
+
+    def __init__(self, observed_mask, roi=None):
+        m = _as_mask(observed_mask, "observed_mask")
+        if not m.any():
+            raise PftrackError("the observed silhouette is empty: there is nothing to match a body model to "
+                               "(check the segmentation of this frame)")
+        self.observed = m
+        self.shape = m.shape
+        self.roi = roi
+        self.observed_dt = distance_transform(m)
+        self.invalid_energy = invalid_energy(self.shape)
+        self._scratch: _Scratch | None = None
+
+    @classmethod
+    def from_frame_mask(cls, mask, canonical_height=None, margin=None):
+        """Build from a full-frame mask: crop and scale it with ``make_roi`` first."""
+        from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, make_roi
+
+        roi, roi_mask = make_roi(mask, DEFAULT_HEIGHT if canonical_height is None else canonical_height,
+                                 DEFAULT_MARGIN if margin is None else margin)
+        return cls(roi_mask, roi=roi)
+
+    def _buffers(self, k: int) -> _Scratch:
+        # Sized for the most threads numba may ever run, so set_num_threads
+        # between calls never outgrows them; rebuilt only when K grows.
+        n = numba.config.NUMBA_NUM_THREADS
+        if self._scratch is None or self._scratch.k < k or self._scratch.mask.shape[0] < n:
+            self._scratch = _Scratch(n, self.shape, k)
+        return self._scratch
+
+    def score(self, polys) -> np.ndarray:
+        """Energies of P posed body models.
+
+        Parameters
+        ----------
+        polys : (P, M, K, 2) array_like
+            Per particle, M closed polygons of K vertices in region pixels.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P,) float64 energies >= 0. Poses with a non-finite vertex, a
+            vertex beyond ``COORD_LIMIT``, or no pixel inside the region get
+            ``self.invalid_energy``, which exceeds every valid energy.
+        """
+        a = _as_polys(polys, 4)
+        out = np.empty(a.shape[0], np.float64)
+        if a.shape[0] == 0:
+            return out
+        s = self._buffers(a.shape[2])
+        _score_kernel(a, self.observed_dt, COORD_LIMIT, self.invalid_energy, s.mask, s.g, s.cnt,
+                      s.xs, s.ws, s.cols, s.v, s.z, out)
+        return out
+
+    def score_one(self, polys) -> float:
+        """Energy of one posed body model (M, K, 2)."""
+        return float(self.score(np.asarray(polys)[None])[0])
