@@ -9,6 +9,9 @@ from pathlib import Path
 
 from .errors import PftrackError
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None):
@@ -24,6 +27,8 @@ def atomic_path(path: str | Path, suffix: str | None = None):
             prefix=f".{path.name}.", suffix=suffix or "".join(path.suffixes) or ".tmp",
             dir=path.parent)
         os.close(fd)
+        # mkstemp creates 0600; give the file the permissions a plain open() would.
+        os.chmod(tmp, 0o666 & ~_UMASK)
     except OSError as e:
         raise PftrackError(f"cannot write {path}: {e.strerror or e}") from e
     try:

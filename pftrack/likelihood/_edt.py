@@ -6,13 +6,18 @@ per column, the distance to the nearest silhouette pixel in that column; for a
 binary image this is a two-sweep count, no parabolas needed. Pass 2 takes,
 per row, the lower envelope of the parabolas ``(p - q)^2 + g(q)^2``.
 
-Everything is integer-valued until the final square root, so the result is
-exact (the squared distances are exact integers; the envelope's breakpoints
-are rationals with denominators <= 2W, far coarser than float64 rounding).
+Everything is done in integers: the squared distances are exact, and the
+envelope's breakpoints ``num / den`` are kept as integer pairs and compared by
+cross-multiplication (no division, no rounding). Only the final square root is
+floating point, and it is correctly rounded, so the result equals SciPy's.
 
-Columns without any silhouette pixel contribute no parabola (FH's "f = inf"),
-so pass 2 only visits the columns the silhouette occupies: a person covers a
-third to a half of the ROI's columns.
+Two prunings keep pass 2 short without changing its result:
+
+- columns without any silhouette pixel contribute no parabola (FH's
+  ``f = inf``); a person covers a third to a half of the region's columns;
+- inside a run of silhouette pixels of a row only the run's two ends can be
+  nearest to a pixel outside the run, so interior pixels add no parabola (and
+  are given distance 0 directly). Torso rows are mostly such runs.
 """
 
 from __future__ import annotations
@@ -27,27 +32,21 @@ import numpy as np
 def _column_pass(mask, g, cols):
     """Vertical distances to the silhouette into ``g`` (H, W) int32.
 
-    Sweeps row by row (contiguous in memory) rather than column by column.
-    Writes the indices of the columns that contain silhouette pixels into
-    ``cols`` (W,) and returns their count (0 for an empty mask). Entries of
-    columns without silhouette are left at ``H + W`` and must not be used.
+    Sweeps row by row (contiguous, branch-free, so it vectorises) rather than
+    column by column. Writes the indices of the columns that contain
+    silhouette pixels into ``cols`` (W,) and returns their count (0 for an
+    empty mask). Entries of other columns are >= ``H + W`` and must not be used.
     """
     H, W = mask.shape
     big = H + W
     for x in range(W):
-        g[0, x] = 0 if mask[0, x] else big
+        g[0, x] = 0 if mask[0, x] != 0 else big
     for y in range(1, H):
         for x in range(W):
-            if mask[y, x]:
-                g[y, x] = 0
-            else:
-                v = g[y - 1, x] + 1
-                g[y, x] = v if v < big else big
+            g[y, x] = 0 if mask[y, x] != 0 else g[y - 1, x] + 1
     for y in range(H - 2, -1, -1):
         for x in range(W):
-            v = g[y + 1, x] + 1
-            if v < g[y, x]:
-                g[y, x] = v
+            g[y, x] = min(g[y, x], g[y + 1, x] + 1)
     n = 0
     for x in range(W):
         if g[0, x] < big:
@@ -57,39 +56,43 @@ def _column_pass(mask, g, cols):
 
 
 @numba.njit(cache=True, nogil=True)
-def _envelope(grow, cols, ncols, v, z):
-    """Lower envelope of the parabolas of one row; returns its size.
+def _envelope(grow, cols, ncols, v, zn, zd):
+    """Lower envelope of the parabolas of one row; returns its size (>= 1).
 
-    ``v`` (W,) int32 receives the apex columns, ``z`` (W + 1,) float64 the
-    breakpoints (parabola ``v[k]`` is lowest on ``z[k] <= p <= z[k + 1]``).
-    Needs ``ncols >= 1``.
+    ``grow`` (W,) is the row of pass 1. ``v`` (W,) receives the apex columns;
+    parabola ``v[k]`` is lowest from breakpoint ``zn[k] / zd[k]`` (``zd > 0``;
+    ``k = 0`` means from minus infinity) to breakpoint ``k + 1``. Needs
+    ``ncols >= 1``.
     """
-    q = cols[0]
-    v[0] = q
-    z[0] = -np.inf
-    z[1] = np.inf
-    k = 0
-    for i in range(1, ncols):
+    last = grow.shape[0] - 1
+    k = -1
+    for i in range(ncols):
         q = cols[i]
-        gq = grow[q]
+        gq = np.int64(grow[q])
+        if gq == 0 and 0 < q < last and grow[q - 1] == 0 and grow[q + 1] == 0:
+            continue
         hq = gq * gq + q * q
-        while True:
+        num = np.int64(0)
+        den = np.int64(1)
+        while k >= 0:
             r = v[k]
-            gr = grow[r]
-            s = (hq - (gr * gr + r * r)) / (2.0 * (q - r))
-            if s <= z[k]:
-                k -= 1  # z[0] = -inf stops this before k < 0
+            gr = np.int64(grow[r])
+            num = hq - (gr * gr + r * r)
+            den = 2 * (q - r)
+            # Pop parabola k when the new one undercuts it before it starts.
+            if k > 0 and num * zd[k] <= zn[k] * den:
+                k -= 1
             else:
                 break
         k += 1
         v[k] = q
-        z[k] = s
-        z[k + 1] = np.inf
+        zn[k] = num
+        zd[k] = den
     return k + 1
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, z, out):
+def _edt_kernel(mask, g, cols, v, zn, zd, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
     ``out`` (H, W) float64; all ``inf`` when the mask is empty.
@@ -101,11 +104,14 @@ def _edt_kernel(mask, g, cols, v, z, out):
         return
     for y in range(H):
         grow = g[y]
-        _envelope(grow, cols, ncols, v, z)
+        n = _envelope(grow, cols, ncols, v, zn, zd)
         k = 0
         for p in range(W):
-            while z[k + 1] < p:
+            while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
                 k += 1
-            r = v[k]
-            gr = grow[r]
-            out[y, p] = math.sqrt((p - r) * (p - r) + gr * gr)
+            if grow[p] == 0:
+                out[y, p] = 0.0
+            else:
+                r = v[k]
+                gr = grow[r]
+                out[y, p] = math.sqrt((p - r) * (p - r) + gr * gr)

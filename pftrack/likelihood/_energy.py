@@ -9,8 +9,6 @@ result does not depend on the number of threads.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
@@ -19,8 +17,13 @@ from ._raster import _rasterize_union, _vertices_ok
 
 
 @numba.njit(cache=True, nogil=True)
-def _energy_one(polys, ci, limit, invalid, mask, g, cnt, xs, ws, cols, v, z):
-    """Energy of one pose (M, K, 2) against the observed DT ``ci`` (H, W)."""
+def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols, v, zn, zd):
+    """Energy of one pose (M, K, 2) against the observed DT ``ci`` (H, W).
+
+    ``sqrt_tab[d2] = sqrt(d2)`` for every squared distance the region can hold
+    (``(H-1)**2 + (W-1)**2``): a load is cheaper than a square root, and the
+    table is built by ``numpy.sqrt`` so the values are the same.
+    """
     if not _vertices_ok(polys, limit):
         return invalid
     _rasterize_union(polys, mask, cnt, xs, ws)
@@ -31,21 +34,24 @@ def _energy_one(polys, ci, limit, invalid, mask, g, cnt, xs, ws, cols, v, z):
     acc = 0.0
     for y in range(H):
         grow = g[y]
-        _envelope(grow, cols, ncols, v, z)
+        n = _envelope(grow, cols, ncols, v, zn, zd)
         k = 0
         cirow = ci[y]
         for p in range(W):
-            while z[k + 1] < p:
+            while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
                 k += 1
             r = v[k]
             gr = grow[r]
-            e = math.sqrt((p - r) * (p - r) + gr * gr) - cirow[p]
+            # The envelope skips run interiors; their distance is 0 (grow[p] == 0).
+            d2 = (p - r) * (p - r) + gr * gr if grow[p] != 0 else 0
+            e = sqrt_tab[d2] - cirow[p]
             acc += e * e
     return acc / (H * W)
 
 
 @numba.njit(parallel=True, cache=True)
-def _score_kernel(polys, ci, limit, invalid, masks, gs, cnts, xss, wss, colss, vs, zs, out):
+def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss, colss, vs, zns, zds,
+                  out):
     """Energies of P poses ``polys`` (P, M, K, 2) into ``out`` (P,).
 
     Scratch arrays have a leading thread axis (>= the number of threads) and
@@ -53,5 +59,5 @@ def _score_kernel(polys, ci, limit, invalid, masks, gs, cnts, xss, wss, colss, v
     """
     for i in numba.prange(polys.shape[0]):
         t = numba.get_thread_id()
-        out[i] = _energy_one(polys[i], ci, limit, invalid, masks[t], gs[t], cnts[t],
-                             xss[t], wss[t], colss[t], vs[t], zs[t])
+        out[i] = _energy_one(polys[i], ci, sqrt_tab, limit, invalid, masks[t], gs[t], cnts[t],
+                             xss[t], wss[t], colss[t], vs[t], zns[t], zds[t])

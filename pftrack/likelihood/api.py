@@ -70,7 +70,8 @@ class _Scratch:
         self.ws = np.zeros((n, h, k), np.int8)
         self.cols = np.zeros((n, w), np.int32)
         self.v = np.zeros((n, w), np.int32)
-        self.z = np.zeros((n, w + 1), np.float64)
+        self.zn = np.zeros((n, w), np.int64)
+        self.zd = np.ones((n, w), np.int64)
 
 
 def rasterize(polys, shape) -> np.ndarray:
@@ -122,8 +123,8 @@ def distance_transform(mask) -> np.ndarray:
     m = _as_mask(mask)
     h, w = m.shape
     out = np.empty((h, w), np.float64)
-    _edt_kernel(m, np.empty((h, w), np.int32), np.empty(w, np.int32),
-                np.empty(w, np.int32), np.empty(w + 1, np.float64), out)
+    s = _Scratch(1, (h, w), 3)
+    _edt_kernel(m, s.g[0], s.cols[0], s.v[0], s.zn[0], s.zd[0], out)
     return out
 
 
@@ -158,6 +159,8 @@ class SilhouetteLikelihood:
         self.roi = roi
         self.observed_dt = distance_transform(m)
         self.invalid_energy = invalid_energy(self.shape)
+        h, w = self.shape
+        self._sqrt_tab = np.sqrt(np.arange((h - 1) ** 2 + (w - 1) ** 2 + 1, dtype=np.float64))
         self._scratch: _Scratch | None = None
 
     @classmethod
@@ -197,8 +200,8 @@ class SilhouetteLikelihood:
         if a.shape[0] == 0:
             return out
         s = self._buffers(a.shape[2])
-        _score_kernel(a, self.observed_dt, COORD_LIMIT, self.invalid_energy, s.mask, s.g, s.cnt,
-                      s.xs, s.ws, s.cols, s.v, s.z, out)
+        _score_kernel(a, self.observed_dt, self._sqrt_tab, COORD_LIMIT, self.invalid_energy, s.mask, s.g,
+                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, out)
         return out
 
     def score_one(self, polys) -> float:

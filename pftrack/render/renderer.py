@@ -350,20 +350,26 @@ def render_sequence(motion_cam: Motion3D, shape: BodyShape, height_px: float = 2
     -------
     RenderResult
     """
+    if not (np.isfinite(margin_px) and margin_px >= 0):
+        raise PftrackError(f"margin_px must be a non-negative number, got {margin_px}")
+    if image_size is not None and (len(image_size) != 2 or min(image_size) < 1):
+        raise PftrackError(f"image_size must be (width, height) in pixels, got {image_size}")
     motion, body, stature, floor, s = _prepare(motion_cam, shape, height_px, rescale)
     lo, hi = _bbox_px(body, s)
     lo, hi = lo.min(0), hi.max(0)
+    # Whole-pixel offsets: an integer shift leaves LINE_8's fixed-point raster
+    # unchanged, so a frame here equals render_crops' frame up to its crop.
     if image_size is None:
-        W, H = (int(np.ceil(v)) + 1 for v in hi - lo + 2 * margin_px)
-        off = margin_px - lo
+        off = np.round(margin_px - lo)
+        W, H = (int(v) for v in np.ceil(hi + off + margin_px) + 1)
     else:
         W, H = int(image_size[0]), int(image_size[1])
         need = hi - lo
-        if need[0] > W or need[1] > H:
-            raise PftrackError(f"the walk needs an image of at least {int(np.ceil(need[0]))}x"
-                               f"{int(np.ceil(need[1]))} px at height_px={height_px}; "
+        if need[0] > W - 1 or need[1] > H - 1:
+            raise PftrackError(f"the walk needs an image of at least {int(np.ceil(need[0])) + 1}x"
+                               f"{int(np.ceil(need[1])) + 1} px at height_px={height_px}; "
                                f"got {W}x{H}")
-        off = (np.array([W, H]) - 1 - need) / 2.0 - lo
+        off = np.round((np.array([W, H]) - 1 - need) / 2.0 - lo)
     F = motion.n_frames
     n_layers = len(PARTS) if parts else 1
     layers = np.zeros((n_layers, F, H, W), np.uint8)
