@@ -164,8 +164,8 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
     dict
         ``region`` (H, W), ``particles``, ``threads``, rates ``numba_parallel``,
         ``numba_1thread``, ``opencv_loop`` (particles/s), the ratios
-        ``parallel_over_opencv`` and ``parallel_over_1thread``, per-run rates,
-        and the machine.
+        ``parallel_over_opencv`` and ``parallel_over_1thread``, the best run of
+        each (``best``), every run's rate (``runs``), and the machine.
     """
     import cv2
     import numba
@@ -214,6 +214,7 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         **rates,
         "parallel_over_opencv": rates["numba_parallel"] / rates["opencv_loop"],
         "parallel_over_1thread": rates["numba_parallel"] / rates["numba_1thread"],
+        "best": {k: max(v) for k, v in runs.items()},
         "runs": runs,
         "median_rel_energy_diff_vs_opencv": float(np.median(np.abs(e_numba[ok] - e_cv[ok])
                                                             / np.maximum(e_cv[ok], 1e-12))),
@@ -229,7 +230,11 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         print(f"  (a) numba kernel, {n_threads} threads : {rates['numba_parallel']:10.0f} particles/s")
         print(f"  (b) numba kernel, 1 thread  : {rates['numba_1thread']:10.0f} particles/s")
         print(f"  (c) OpenCV + NumPy loop     : {rates['opencv_loop']:10.0f} particles/s")
-        print(f"  a/c = {result['parallel_over_opencv']:.1f}   a/b = {result['parallel_over_1thread']:.2f}")
+        print(f"  a/c = {result['parallel_over_opencv']:.1f}   a/b = {result['parallel_over_1thread']:.2f}"
+              f"   (targets: a >= 10000/s, a/c >= 5, a/b >= 1.7)")
+        best = result["best"]
+        print(f"  best runs: a {best['numba_parallel']:.0f}, b {best['numba_1thread']:.0f}, "
+              f"c {best['opencv_loop']:.0f} particles/s")
         print(f"  energies (a) vs (c): median relative difference "
               f"{result['median_rel_energy_diff_vs_opencv']:.3f} (boundary-pixel coverage rules differ)")
     return result

@@ -15,9 +15,12 @@ Two prunings keep pass 2 short without changing its result:
 
 - columns without any silhouette pixel contribute no parabola (FH's
   ``f = inf``); a person covers a third to a half of the region's columns;
-- inside a run of silhouette pixels of a row only the run's two ends can be
-  nearest to a pixel outside the run, so interior pixels add no parabola (and
-  are given distance 0 directly). Torso rows are mostly such runs.
+- a column whose pass-1 value is >= both neighbours' (an interior pixel of a
+  run of silhouette pixels, a plateau, a peak) adds no parabola: for any pixel
+  p != q the neighbour on p's side is strictly nearer (``(p-q±1)^2 + g^2``
+  beats ``(p-q)^2 + g_q^2`` when ``g <= g_q``), and pixel q itself is covered by
+  taking ``min(envelope(p), g(p)^2)``, ``g(p)^2`` being an upper bound that is
+  exact whenever parabola p is the nearest. Silhouette rows are mostly runs.
 """
 
 from __future__ import annotations
@@ -38,15 +41,25 @@ def _column_pass(mask, g, cols):
     empty mask). Entries of other columns are >= ``H + W`` and must not be used.
     """
     H, W = mask.shape
-    big = H + W
+    big = np.int32(H + W)
+    one = np.int32(1)
+    zero = np.int32(0)
+    # Row views and int32 constants let LLVM vectorise the sweeps.
+    g0 = g[0]
+    m0 = mask[0]
     for x in range(W):
-        g[0, x] = 0 if mask[0, x] != 0 else big
+        g0[x] = zero if m0[x] != 0 else big
     for y in range(1, H):
+        prev = g[y - 1]
+        cur = g[y]
+        my = mask[y]
         for x in range(W):
-            g[y, x] = 0 if mask[y, x] != 0 else g[y - 1, x] + 1
+            cur[x] = zero if my[x] != 0 else prev[x] + one
     for y in range(H - 2, -1, -1):
+        nxt = g[y + 1]
+        cur = g[y]
         for x in range(W):
-            g[y, x] = min(g[y, x], g[y + 1, x] + 1)
+            cur[x] = min(cur[x], nxt[x] + one)
     n = 0
     for x in range(W):
         if g[0, x] < big:
@@ -69,8 +82,8 @@ def _envelope(grow, cols, ncols, v, zn, zd):
     for i in range(ncols):
         q = cols[i]
         gq = np.int64(grow[q])
-        if gq == 0 and 0 < q < last and grow[q - 1] == 0 and grow[q + 1] == 0:
-            continue
+        if 0 < q < last and gq >= grow[q - 1] and gq >= grow[q + 1]:
+            continue  # never strictly nearest except to pixel q itself (module docstring)
         hq = gq * gq + q * q
         num = np.int64(0)
         den = np.int64(1)
@@ -109,9 +122,7 @@ def _edt_kernel(mask, g, cols, v, zn, zd, out):
         for p in range(W):
             while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
                 k += 1
-            if grow[p] == 0:
-                out[y, p] = 0.0
-            else:
-                r = v[k]
-                gr = grow[r]
-                out[y, p] = math.sqrt((p - r) * (p - r) + gr * gr)
+            r = v[k]
+            gr = np.int64(grow[r])
+            gp = np.int64(grow[p])
+            out[y, p] = math.sqrt(min((p - r) * (p - r) + gr * gr, gp * gp))

@@ -41,10 +41,10 @@ def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols,
             while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
                 k += 1
             r = v[k]
-            gr = grow[r]
-            # The envelope skips run interiors; their distance is 0 (grow[p] == 0).
-            d2 = (p - r) * (p - r) + gr * gr if grow[p] != 0 else 0
-            e = sqrt_tab[d2] - cirow[p]
+            gr = np.int64(grow[r])
+            gp = np.int64(grow[p])
+            # The envelope omits pruned columns; g(p)^2 restores pixel p's own (see _edt).
+            e = sqrt_tab[min((p - r) * (p - r) + gr * gr, gp * gp)] - cirow[p]
             acc += e * e
     return acc / (H * W)
 
@@ -56,8 +56,10 @@ def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss
 
     Scratch arrays have a leading thread axis (>= the number of threads) and
     are indexed by ``numba.get_thread_id()``: nothing is allocated per particle.
+    ``masks`` and ``gs`` may have spare rows beyond H (padding between threads).
     """
+    H = ci.shape[0]
     for i in numba.prange(polys.shape[0]):
         t = numba.get_thread_id()
-        out[i] = _energy_one(polys[i], ci, sqrt_tab, limit, invalid, masks[t], gs[t], cnts[t],
+        out[i] = _energy_one(polys[i], ci, sqrt_tab, limit, invalid, masks[t, :H], gs[t, :H], cnts[t],
                              xss[t], wss[t], colss[t], vs[t], zns[t], zds[t])

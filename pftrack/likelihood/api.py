@@ -58,20 +58,28 @@ def _as_polys(polys, ndim: int) -> np.ndarray:
 
 
 class _Scratch:
-    """Per-polygon-raster and per-DT work arrays, ``n`` copies (one per thread)."""
+    """Work arrays of the raster and DT kernels, ``n`` copies (one per thread).
+
+    Each copy's rows are padded by a cache line or more so two threads never
+    write to the same line (false sharing cost a fifth of the 2-thread rate).
+    """
 
     def __init__(self, n: int, shape, k: int):
         h, w = shape
         self.k = k
-        self.mask = np.zeros((n, h, w), np.uint8)
-        self.g = np.zeros((n, h, w), np.int32)
-        self.cnt = np.zeros((n, h), np.int32)
-        self.xs = np.zeros((n, h, k), np.float64)
-        self.ws = np.zeros((n, h, k), np.int8)
-        self.cols = np.zeros((n, w), np.int32)
-        self.v = np.zeros((n, w), np.int32)
-        self.zn = np.zeros((n, w), np.int64)
-        self.zd = np.ones((n, w), np.int64)
+        hp, wp, kp = h + 64, w + 64, k + 64
+        # Spare rows, not padded rows: the kernels slice ``[t, :h]``, which keeps
+        # each thread's copy C-contiguous (so the sweeps vectorise).
+        spare = -(-64 // w) + 1
+        self.mask = np.zeros((n, h + spare, w), np.uint8)
+        self.g = np.zeros((n, h + spare, w), np.int32)
+        self.cnt = np.zeros((n, hp), np.int32)
+        self.xs = np.zeros((n, h, kp), np.float64)
+        self.ws = np.zeros((n, h, kp), np.int8)
+        self.cols = np.zeros((n, wp), np.int32)
+        self.v = np.zeros((n, wp), np.int32)
+        self.zn = np.zeros((n, wp), np.int64)
+        self.zd = np.ones((n, wp), np.int64)
 
 
 def rasterize(polys, shape) -> np.ndarray:
@@ -124,7 +132,7 @@ def distance_transform(mask) -> np.ndarray:
     h, w = m.shape
     out = np.empty((h, w), np.float64)
     s = _Scratch(1, (h, w), 3)
-    _edt_kernel(m, s.g[0], s.cols[0], s.v[0], s.zn[0], s.zd[0], out)
+    _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], out)
     return out
 
 

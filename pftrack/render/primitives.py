@@ -38,6 +38,11 @@ SHIFT = 8  # fractional bits of the fixed-point vertices given to fillConvexPoly
 INSET_PX = 0.45  # outline inset at which LINE_8's area bias vs the centre test is ~0
 SAGITTA_PX = 0.1  # largest gap allowed between an outline and its inscribed polygon
 MIN_ARC_SEGMENTS = 4
+# hull_polygons is exact when the winning item changes at most once between
+# consecutive normals; with 48 normals (7.5 degrees apart) a third item that
+# wins inside one interval protrudes < 0.1 px for body-sized garments (measured
+# 2.6 px with 16 normals, 0.06 px with 32, on a leaning coat at 110 px).
+MIN_HULL_DIRECTIONS = 48
 
 
 def arc_segments(radius_px: float, span: float = 2 * np.pi, tol: float = SAGITTA_PX) -> int:
@@ -192,35 +197,44 @@ def ellipse_polygons(center, phi, a, b, n: int) -> np.ndarray:
     return np.stack([x, y], -1)
 
 
-def _support(u, disc_c, disc_r, ell_c, ell_s):
-    """Support values (..., items, M) and points (..., items, M, 2) for normals u (..., M, 2)."""
-    hs, ps = [], []
+def _items(disc_c, disc_r, ell_c, ell_s):
+    """Discs and ellipses as one family, h(u) = c·u + sqrt(uᵀSu) + r: centres
+    (..., K, 2), S entries (s00, s01, s11) (..., K, 3), offsets r (..., K)."""
+    cs, ss, rs = [], [], []
     if disc_c is not None and disc_c.shape[-2] > 0:
-        # h(u) = c·u + r, reached at c + r u
-        hs.append(np.einsum("...kj,...mj->...km", disc_c, u) + disc_r[..., None])
-        ps.append(disc_c[..., None, :] + disc_r[..., None, None] * u[..., None, :, :])
+        cs.append(disc_c)
+        ss.append(np.zeros(disc_c.shape[:-1] + (3,)))
+        rs.append(np.broadcast_to(disc_r, disc_c.shape[:-1]))
     if ell_c is not None and ell_c.shape[-2] > 0:
-        # h(u) = c·u + sqrt(uᵀSu), reached at c + S u / sqrt(uᵀSu)
-        su = np.einsum("...kij,...mj->...kmi", ell_s, u)
-        nrm = np.sqrt(np.maximum(np.einsum("...kmi,...mi->...km", su, u), 1e-300))
-        hs.append(np.einsum("...kj,...mj->...km", ell_c, u) + nrm)
-        ps.append(ell_c[..., None, :] + su / nrm[..., None])
-    return np.concatenate(hs, axis=-2), np.concatenate(ps, axis=-3)
+        cs.append(ell_c)
+        ss.append(np.stack([ell_s[..., 0, 0], ell_s[..., 0, 1], ell_s[..., 1, 1]], -1))
+        rs.append(np.zeros(ell_c.shape[:-1]))
+    if not cs:
+        raise ValueError("hull_polygons needs at least one disc or ellipse")
+    return np.concatenate(cs, -2), np.concatenate(ss, -2), np.concatenate(rs, -1)
 
 
-def _pick(vals, idx):
-    """vals (..., items, M) or (..., items, M, 2) at item idx (..., M)."""
-    if vals.ndim == idx.ndim + 2:
-        return np.take_along_axis(vals, idx[..., None, :, None], axis=-3)[..., 0, :, :]
-    return np.take_along_axis(vals, idx[..., None, :], axis=-2)[..., 0, :]
+def _support(ux, uy, c, s, r):
+    """Support value and point of items for normals (ux, uy); all arrays broadcast."""
+    sx = s[..., 0] * ux + s[..., 1] * uy
+    sy = s[..., 1] * ux + s[..., 2] * uy
+    q = np.sqrt(np.maximum(ux * sx + uy * sy, 0.0))
+    inv = np.divide(1.0, q, out=np.zeros_like(q), where=q > 1e-300)
+    h = c[..., 0] * ux + c[..., 1] * uy + q + r
+    px = c[..., 0] + sx * inv + r * ux
+    py = c[..., 1] + sy * inv + r * uy
+    return h, px, py
 
 
-def _unit(angles):
-    return np.stack([np.cos(angles), np.sin(angles)], -1)
+def _gather(a, idx):
+    """a (..., K) or (..., K, n) at item idx (..., M) -> (..., M) or (..., M, n)."""
+    if a.ndim == idx.ndim:
+        return np.take_along_axis(a, idx, axis=-1)
+    return np.take_along_axis(a, idx[..., None], axis=-2)
 
 
 def hull_polygons(n_dir: int, disc_c=None, disc_r=None, ell_c=None, ell_s=None,
-                  n_bisect: int = 12) -> np.ndarray:
+                  n_bisect: int = 10) -> np.ndarray:
     """Outline of the convex hull of several discs and ellipses (per leading index).
 
     The hull's support function is the maximum of the items' support
@@ -231,7 +245,9 @@ def hull_polygons(n_dir: int, disc_c=None, disc_r=None, ell_c=None, ell_s=None,
     normal is found by bisection and both tangent points are inserted, so
     straight edges are exact) or not (the support point at the mid normal is
     inserted twice). All vertices lie on the hull boundary in angular order,
-    so the polygon is convex and inscribed.
+    so the polygon is convex and inscribed. It is exact up to arc chords when
+    the winner changes at most once per interval; a third item winning inside
+    one interval is cut off, hence ``MIN_HULL_DIRECTIONS``.
 
     Parameters
     ----------
@@ -249,31 +265,35 @@ def hull_polygons(n_dir: int, disc_c=None, disc_r=None, ell_c=None, ell_s=None,
     numpy.ndarray
         (..., 3 n_dir, 2) vertices.
     """
-    disc_c = None if disc_c is None else np.asarray(disc_c, float)
-    disc_r = None if disc_r is None else np.asarray(disc_r, float)
-    ell_c = None if ell_c is None else np.asarray(ell_c, float)
-    ell_s = None if ell_s is None else np.asarray(ell_s, float)
+    conv = (lambda a: None if a is None else np.asarray(a, float))
+    c, s, r = _items(conv(disc_c), conv(disc_r), conv(ell_c), conv(ell_s))
     step = 2 * np.pi / n_dir
     th = np.arange(n_dir) * step
-    h, p = _support(_unit(th), disc_c, disc_r, ell_c, ell_s)
-    lead = h.shape[:-2]
-    win = np.argmax(h, axis=-2)  # (..., M)
+    # all items at all normals: (..., M, K)
+    h, px, py = _support(np.cos(th)[:, None], np.sin(th)[:, None],
+                         c[..., None, :, :], s[..., None, :, :], r[..., None, :])
+    win = np.argmax(h, axis=-1)  # (..., M)
     win_next = np.roll(win, -1, axis=-1)
-    lo = np.broadcast_to(th, lead + (n_dir,)).copy()
+    ca, sa, ra = _gather(c, win), _gather(s, win), _gather(r, win)
+    cb, sb, rb = _gather(c, win_next), _gather(s, win_next), _gather(r, win_next)
+    lo = np.broadcast_to(th, win.shape).copy()
     hi = lo + step
     for _ in range(n_bisect):
         mid = 0.5 * (lo + hi)
-        hm, _ = _support(_unit(mid), disc_c, disc_r, ell_c, ell_s)
-        a_wins = _pick(hm, win) >= _pick(hm, win_next)
+        ux, uy = np.cos(mid), np.sin(mid)
+        a_wins = _support(ux, uy, ca, sa, ra)[0] >= _support(ux, uy, cb, sb, rb)[0]
         lo = np.where(a_wins, mid, lo)
         hi = np.where(a_wins, hi, mid)
     switch = win != win_next
     mid = np.where(switch, 0.5 * (lo + hi), th + 0.5 * step)
-    _, pm = _support(_unit(mid), disc_c, disc_r, ell_c, ell_s)
-    first = _pick(pm, win)
-    second = np.where(switch[..., None], _pick(pm, win_next), first)
-    out = np.stack([_pick(p, win), first, second], axis=-2)  # (..., M, 3, 2)
-    return out.reshape(lead + (3 * n_dir, 2))
+    ux, uy = np.cos(mid), np.sin(mid)
+    _, ax, ay = _support(ux, uy, ca, sa, ra)
+    _, bx, by = _support(ux, uy, cb, sb, rb)
+    bx, by = np.where(switch, bx, ax), np.where(switch, by, ay)
+    base_x = np.take_along_axis(px, win[..., None], -1)[..., 0]
+    base_y = np.take_along_axis(py, win[..., None], -1)[..., 0]
+    out = np.stack([np.stack([base_x, ax, bx], -1), np.stack([base_y, ay, by], -1)], -1)
+    return out.reshape(win.shape[:-1] + (3 * n_dir, 2))
 
 
 def to_fixed(points) -> np.ndarray:

@@ -4,8 +4,9 @@ The body (:func:`body_primitives`) is built on the 19 render joints of a
 :class:`~pftrack.motion3d.Motion3D` in the side camera's frame (X walking
 direction, Y up, Z towards the camera): tapered capsules for neck, limbs,
 hands and feet, an ellipsoid for the head, the convex hull of a chest and a
-pelvis ellipsoid for the trunk, and convex hulls for a coat or a skirt. Each is projected orthographically along Z
-(:mod:`pftrack.render.primitives`) and filled with ``cv2.fillConvexPoly``.
+pelvis ellipsoid for the trunk, and convex hulls for a coat or a skirt. Each
+is projected orthographically along Z (:mod:`pftrack.render.primitives`) and
+filled with ``cv2.fillConvexPoly``.
 Image pixels: x right, y down, pixel centres at integer coordinates;
 ``x_px = X s + ox``, ``y_px = -Y s + oy`` with ``s = px_per_m``.
 """
@@ -90,6 +91,11 @@ class RenderResult:
     motion: Motion3D
     shape: BodyShape
     part_masks: dict[str, np.ndarray] | None = None
+
+    @property
+    def parts(self) -> dict[str, np.ndarray] | None:
+        """Alias of ``part_masks`` (``pftrack.outputs`` reads this name)."""
+        return self.part_masks
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -276,7 +282,7 @@ def _resolution(body: Body, s: float) -> _Resolution:
     for _, _, dr, _, em in body.garments:
         r_g = max(r_g, s * float(dr.max(initial=0.0)), s * float(np.sqrt(np.linalg.eigvalsh(em).max())))
     return _Resolution(prim.arc_segments(r_cap), prim.arc_segments(r_ell),
-                       max(8, (prim.arc_segments(r_g) + 1) // 2))
+                       max(prim.MIN_HULL_DIRECTIONS, (prim.arc_segments(r_g) + 1) // 2))
 
 
 def _polygons(body: Body, s: float, res: _Resolution) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -215,7 +215,7 @@ def _presets() -> list[BodyShape]:
         _vary(m, "m_tall_thin", girth=0.85, depth=0.85, legs=1.03, stature=1.07),
         _vary(m, "m_short_stocky", girth=1.12, depth=1.12, legs=0.96, stature=0.94, torso=1.03),
         _vary(m, "m_heavy", girth=1.22, depth=1.3, belly=1.35),
-        _vary(m, "m_athletic", girth=1.08, depth=1.05, stature=1.03, shoulder_width=1.08),
+        _vary(m, "m_athletic", girth=1.08, depth=1.12, belly=0.88, stature=1.03, shoulder_width=1.08),
         _vary(m, "m_long_legs", girth=0.95, legs=1.06, stature=1.02, torso=0.94),
         _vary(m, "m_coat", girth=1.05, depth=1.05, coat=True, coat_length=0.85),
         f,
