@@ -102,7 +102,6 @@ def cmd_render(args) -> int:
     from .mocap.load import load_motion
     from .outputs import write_render
     from .render.renderer import render_sequence
-    from .render.shapes import apply_shape
     from .motion3d import resample
     from .sideview import to_camera
 
@@ -111,9 +110,8 @@ def cmd_render(args) -> int:
     if args.fps:
         cam = resample(cam, args.fps)
     (shape,) = _shapes_from_args(args) if (args.shape or args.shape_file) else _default_shape()
-    cam = apply_shape(cam, shape)
     result = render_sequence(cam, shape, height_px=args.height, parts=args.parts)
-    write_render(args.out, result, cam, shape, source=str(args.motion))
+    write_render(args.out, result, source=str(args.motion))
     _say(args, f"wrote {result.masks.shape[0]} frames ({result.masks.shape[2]}x"
                f"{result.masks.shape[1]} px) to {args.out}")
     return 0

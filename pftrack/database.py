@@ -192,7 +192,9 @@ def _build_one(motion_cam: Motion3D, shape, fps: float, height_px: float) -> _Bu
     m = resample(motion_cam, fps)
     m = apply_shape(m, shape)
     side = side_motion(m)
-    feats = np.stack([silhouette_feature(c) for c in render_crops(m, shape, height_px)])
+    # The shape is applied above (the angles need it); do not retarget twice.
+    feats = np.stack([silhouette_feature(c)
+                      for c in render_crops(m, shape, height_px, rescale=False)])
     return _Built(side.angles.astype(np.float32), side.root.astype(np.float32),
                   feats.astype(np.float32), side.lengths.astype(np.float32))
 

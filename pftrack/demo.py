@@ -25,7 +25,7 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     from .gait.sample import sample_walk
     from .outputs import write_render
     from .render.renderer import render_sequence
-    from .render.shapes import apply_shape, default_shapes, holdout_shape
+    from .render.shapes import default_shapes, holdout_shape
     from .sources import default_motions
 
     out = Path(out_dir)
@@ -35,9 +35,8 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     walk = sample_walk(load_default_gait_model(), n_frames, fps, rng)
     walk.name = "demo_walk"
     shape = holdout_shape()
-    walk = apply_shape(walk, shape)
     result = render_sequence(walk, shape, height_px=height_px)
-    write_render(out, result, walk, shape, source=f"embedded gait model, seed {seed}")
+    write_render(out, result, source=f"embedded gait model, seed {seed}")
     t1 = time.perf_counter()
     db = build_database(default_motions(20, 4.0, fps, seed=seed), default_shapes(), fps=fps, jobs=2)
     db.meta.update(source="embedded gait model", seed=seed)

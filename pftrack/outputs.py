@@ -30,18 +30,22 @@ def truth_table(joints2d: np.ndarray, fps: float) -> PoseTable:
                      angles=angles.reshape(n, N_BONES), joints=joints)
 
 
-def write_render(out_dir: str | Path, result, motion_cam, shape, source: str = "") -> dict:
+def write_render(out_dir: str | Path, result, source: str = "") -> dict:
     """Write a rendered sequence: ``frames/``, ``truth.csv``, ``meta.json`` and ``parts/`` if rendered.
+
+    ``result`` is a :class:`pftrack.render.renderer.RenderResult`; its ``motion``
+    (the skeleton actually rendered, retargeted to its ``shape``) gives the frame rate.
 
     Returns the metadata written to ``meta.json``.
     """
     from .render.shapes import shape_to_dict
 
+    motion_cam, shape = result.motion, result.shape
     out = Path(out_dir)
     for k, mask in enumerate(result.masks):
         write_png(out / "frames" / f"{k:06d}.png", mask)
-    if result.parts:
-        for part, masks in result.parts.items():
+    if result.part_masks:
+        for part, masks in result.part_masks.items():
             for k, mask in enumerate(masks):
                 write_png(out / "parts" / part / f"{k:06d}.png", mask)
     write_poses_csv(out / "truth.csv", truth_table(result.joints2d, motion_cam.fps))
@@ -49,7 +53,7 @@ def write_render(out_dir: str | Path, result, motion_cam, shape, source: str = "
     meta = {"source": source, "motion": motion_cam.name, "fps": motion_cam.fps,
             "frames": int(result.masks.shape[0]), "image_size": [int(w), int(h)],
             "px_per_m": float(result.px_per_m), "shape": shape_to_dict(shape),
-            "parts": sorted(result.parts) if result.parts else [],
+            "parts": sorted(result.part_masks) if result.part_masks else [],
             "joints_render": "truth.csv holds the 15 pose joints; toes and hands are not in poses.csv",
             "motion_meta": _jsonable(motion_cam.meta)}
     write_text_atomic(out / "meta.json", json.dumps(meta, indent=2) + "\n")

@@ -92,11 +92,6 @@ class RenderResult:
     shape: BodyShape
     part_masks: dict[str, np.ndarray] | None = None
 
-    @property
-    def parts(self) -> dict[str, np.ndarray] | None:
-        """Alias of ``part_masks`` (``pftrack.outputs`` reads this name)."""
-        return self.part_masks
-
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
