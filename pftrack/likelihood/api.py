@@ -60,8 +60,8 @@ def _as_polys(polys, ndim: int) -> np.ndarray:
 class _Scratch:
     """Work arrays of the raster and DT kernels, ``n`` copies (one per thread).
 
-    Each copy's rows are padded by a cache line or more so two threads never
-    write to the same line (false sharing cost a fifth of the 2-thread rate).
+    Copies are padded apart by at least a cache line so two threads never
+    write to the same line (false sharing).
     """
 
     def __init__(self, n: int, shape, k: int):
