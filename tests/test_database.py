@@ -13,13 +13,13 @@ from pftrack.render.renderer import render_crops
 from pftrack.render.shapes import apply_shape, default_shapes
 from pftrack.sideview import side_motion, to_camera
 
-from synth import synthetic_walk
+from pftrack.synthetic import synthetic_walk
 
 
 @pytest.fixture(scope="module")
 def small_db():
-    motions = [to_camera(synthetic_walk(n=60, fps=60.0, speed=1.1)),
-               to_camera(synthetic_walk(n=45, fps=60.0, speed=1.5, heading_deg=90))]
+    motions = [to_camera(synthetic_walk(n_frames=60, fps=60.0, speed=1.1)),
+               to_camera(synthetic_walk(n_frames=45, fps=60.0, speed=1.5, heading_deg=90))]
     motions[1].name = "other"
     shapes = default_shapes()[:2]
     return build_database(motions, shapes, fps=30.0, height_px=80), motions, shapes
@@ -28,7 +28,7 @@ def small_db():
 def test_rows_and_provenance(small_db):
     db, motions, shapes = small_db
     assert len(db.sequences) == 4 and db.check() is None
-    assert [s.motion for s in db.sequences] == ["synthetic"] * 2 + ["other"] * 2
+    assert [s.motion for s in db.sequences] == ["synthetic_walk"] * 2 + ["other"] * 2
     assert [s.shape for s in db.sequences] == [shapes[0].name, shapes[1].name] * 2
     # 60 frames at 60 fps span 59/60 s -> 30 frames at 30 fps; 45 -> 23.
     assert [s.n_frames for s in db.sequences] == [30, 30, 23, 23]
@@ -52,7 +52,7 @@ def test_save_load_round_trip_and_leave_one_out(small_db, tmp_path):
     for name in ("angles", "root", "features", "seq", "frame", "lengths"):
         assert np.array_equal(getattr(back, name), getattr(db, name)), name
     assert [vars(s) for s in back.sequences] == [vars(s) for s in db.sequences]
-    loo = back.without_motion("synthetic")
+    loo = back.without_motion("synthetic_walk")
     assert loo.check() is None and loo.motions == ["other"] and len(loo) == 46
     assert np.array_equal(loo.features, db.features[60:])
     assert not list(tmp_path.glob(".db.npz*"))  # no temporary file left behind

@@ -14,7 +14,8 @@ from pftrack.motion3d import RENDER_JOINT_INDEX as J, RENDER_JOINTS, SEGMENTS, M
 from pftrack.pose import PARTS
 from pftrack.render import primitives as prim
 from pftrack.render.renderer import (body_primitives, render_crops, render_sequence,
-                                     stature_and_floor, synthetic_walk)
+                                     stature_and_floor)
+from pftrack.synthetic import synthetic_walk
 from pftrack.render.shapes import (BodyShape, apply_shape, default_shapes, get_shape,
                                    holdout_shape, shape_from_json, shape_to_dict)
 

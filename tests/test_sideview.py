@@ -10,12 +10,12 @@ from pftrack.pose import BONES
 from pftrack.sideview import (resample_side, side_motion, to_camera, walking_direction,
                               walking_speed)
 
-from synth import synthetic_walk
+from pftrack.synthetic import synthetic_walk
 
 
 @pytest.mark.parametrize("heading", [0.0, 37.0, 163.0, -100.0])
 def test_walking_direction_and_camera(heading):
-    m = synthetic_walk(n=240, heading_deg=heading)
+    m = synthetic_walk(n_frames=240, fps=60.0, heading_deg=heading)
     d = walking_direction(m)
     h = np.deg2rad(heading)
     assert np.allclose(d, [np.cos(h), 0, np.sin(h)], atol=2e-3)
@@ -43,7 +43,7 @@ def test_side_angles_match_hand_computed_thigh():
 
 
 def test_resample_3d_keeps_bone_lengths_and_duration():
-    m = to_camera(synthetic_walk(n=121, fps=120.0))
+    m = to_camera(synthetic_walk(n_frames=121, fps=120.0))
     r = resample(m, 30.0)
     assert r.n_frames == 31 and r.fps == 30.0
     L = segment_lengths(r)
@@ -54,7 +54,7 @@ def test_resample_3d_keeps_bone_lengths_and_duration():
 
 
 def test_resample_side_interpolates_on_the_circle():
-    s = side_motion(to_camera(synthetic_walk(n=3, fps=1.0)))
+    s = side_motion(to_camera(synthetic_walk(n_frames=3, fps=1.0)))
     s.angles = np.array([[170.0] * 14, [-170.0] * 14, [-150.0] * 14])
     r = resample_side(s, 2.0)
     assert r.n_frames == 5

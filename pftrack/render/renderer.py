@@ -13,9 +13,6 @@ Image pixels: x right, y down, pixel centres at integer coordinates;
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -26,7 +23,7 @@ from ..errors import PftrackError
 from ..motion3d import RENDER_JOINT_INDEX as J, RENDER_JOINTS, Motion3D
 from ..pose import PARTS
 from . import primitives as prim
-from .shapes import BodyShape, apply_shape, default_shapes
+from .shapes import BodyShape, apply_shape
 
 _TORSO, _L_LEG, _R_LEG, _L_ARM, _R_ARM = range(5)
 _HEM_HALF_THICKNESS = 0.02  # metres; a garment hem is a flat horizontal ellipsoid
@@ -435,79 +432,3 @@ def render_crops(motion_cam: Motion3D, shape: BodyShape, height_px: float = 100.
                     cv2.fillConvexPoly(buf, poly, 255, cv2.LINE_8, prim.SHIFT)
             x, y, w, h = cv2.boundingRect(buf)
             yield buf[y:y + h, x:x + w]
-
-
-def synthetic_walk(n_frames: int = 60, fps: float = 30.0, speed: float = 1.3,
-                   cycle_s: float = 1.1, phase: float = 0.0) -> Motion3D:
-    """A crude analytic walk in the camera frame (for tests and benchmarks until
-    mocap data is at hand): sagittal-plane limbs, right side at +Z, walking +X.
-
-    Parameters
-    ----------
-    n_frames, fps : int, float
-    speed : float
-        Metres per second along +X.
-    cycle_s : float
-        Gait cycle duration (two steps), seconds.
-    phase : float
-        Phase at frame 0, radians.
-    """
-    t = np.arange(n_frames) / fps
-    ph = 2 * np.pi * t / cycle_s + phase
-    p = np.zeros((n_frames, len(RENDER_JOINTS), 3))
-
-    def put(name, v):
-        p[:, J[name]] = v
-
-    def sag(angle_deg, length, down=True):
-        a = np.deg2rad(angle_deg)
-        sign = -1.0 if down else 1.0
-        return np.stack([length * np.sin(a), sign * length * np.cos(a), np.zeros_like(a)], -1)
-
-    root = np.stack([speed * t, 0.97 + 0.02 * np.cos(2 * ph), np.zeros_like(t)], -1)
-    put("root", root)
-    put("neck", root + sag(np.full_like(t, 4.0), 0.49, down=False))
-    put("head_top", p[:, J["neck"]] + sag(np.full_like(t, 6.0), 0.29, down=False))
-    for side, z, off in (("r", 1.0, 0.0), ("l", -1.0, np.pi)):
-        q = ph + off
-        thigh = 5.0 + 22.0 * np.sin(q)
-        knee = 6.0 + 30.0 * np.clip(np.sin(q + 2.6), 0.0, None) ** 2
-        hip = root + np.array([0.0, -0.05, 0.075 * z])
-        put(f"{side}_hip", hip)
-        put(f"{side}_knee", hip + sag(thigh, 0.43))
-        put(f"{side}_ankle", p[:, J[f"{side}_knee"]] + sag(thigh - knee, 0.43))
-        foot = 80.0 + 0.6 * (thigh - knee)  # degrees from straight down
-        put(f"{side}_toe", p[:, J[f"{side}_ankle"]] + sag(foot, 0.16))
-        sho = p[:, J["neck"]] + np.array([0.0, -0.03, 0.17 * z])
-        arm = -18.0 * np.sin(q)
-        put(f"{side}_shoulder", sho)
-        put(f"{side}_elbow", sho + sag(arm, 0.32))
-        put(f"{side}_wrist", p[:, J[f"{side}_elbow"]] + sag(arm + 15.0, 0.255))
-        put(f"{side}_hand", p[:, J[f"{side}_wrist"]] + sag(arm + 15.0, 0.085))
-    return Motion3D(p, fps=fps, name="synthetic_walk", meta={"source": "synthetic_walk"})
-
-
-def _bench(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pftrack.render.renderer",
-                                 description="Time render_crops over the 15 presets.")
-    ap.add_argument("--frames", type=int, default=2000, help="frames per shape")
-    ap.add_argument("--height", type=float, default=100.0, help="height_px")
-    a = ap.parse_args(argv)
-    motion = synthetic_walk(a.frames)
-    shapes = default_shapes()
-    for sh in shapes[:1]:  # warm-up (imports, caches)
-        for _ in render_crops(synthetic_walk(10), sh, a.height):
-            pass
-    t0 = time.perf_counter()
-    n = 0
-    for sh in shapes:
-        for _ in render_crops(motion, sh, a.height):
-            n += 1
-    dt = time.perf_counter() - t0
-    print(f"render_crops: {n} frames, {len(shapes)} shapes, height_px={a.height:g}: "
-          f"{1e3 * dt / n:.3f} ms/frame, {dt:.2f} s total")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(_bench())

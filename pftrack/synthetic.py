@@ -1,0 +1,72 @@
+"""Synthetic motions for tests and benchmarks that need no mocap data."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .motion3d import RENDER_JOINT_INDEX as J, RENDER_JOINTS, Motion3D
+
+
+def synthetic_walk(n_frames: int = 60, fps: float = 30.0, speed: float = 1.3,
+                   cycle_s: float = 1.1, phase: float = 0.0, sway_m: float = 0.02,
+                   heading_deg: float | None = None) -> Motion3D:
+    """A crude analytic walk: sagittal-plane limbs, right side at +Z, walking +X.
+
+    For tests and benchmarks that need no mocap. In the side camera's frame by
+    default; with ``heading_deg`` it is placed in a world frame (Y up) walking
+    along that heading, away from the origin, so that the side view has
+    something to estimate.
+
+    Parameters
+    ----------
+    n_frames, fps : int, float
+    speed : float
+        Metres per second along +X.
+    cycle_s : float
+        Gait cycle duration (two steps), seconds.
+    phase : float
+        Phase at frame 0, radians.
+    sway_m : float
+        Amplitude of the root's lateral sway (one period per gait cycle).
+    heading_deg : float, optional
+        Walking direction in a world frame, degrees about the vertical from world +X.
+    """
+    t = np.arange(n_frames) / fps
+    ph = 2 * np.pi * t / cycle_s + phase
+    p = np.zeros((n_frames, len(RENDER_JOINTS), 3))
+
+    def put(name, v):
+        p[:, J[name]] = v
+
+    def sag(angle_deg, length, down=True):
+        a = np.deg2rad(angle_deg)
+        sign = -1.0 if down else 1.0
+        return np.stack([length * np.sin(a), sign * length * np.cos(a), np.zeros_like(a)], -1)
+
+    root = np.stack([speed * t, 0.97 + 0.02 * np.cos(2 * ph), sway_m * np.sin(ph)], -1)
+    put("root", root)
+    put("neck", root + sag(np.full_like(t, 4.0), 0.49, down=False))
+    put("head_top", p[:, J["neck"]] + sag(np.full_like(t, 6.0), 0.29, down=False))
+    for side, z, off in (("r", 1.0, 0.0), ("l", -1.0, np.pi)):
+        q = ph + off
+        thigh = 5.0 + 22.0 * np.sin(q)
+        knee = 6.0 + 30.0 * np.clip(np.sin(q + 2.6), 0.0, None) ** 2
+        hip = root + np.array([0.0, -0.05, 0.075 * z])
+        put(f"{side}_hip", hip)
+        put(f"{side}_knee", hip + sag(thigh, 0.43))
+        put(f"{side}_ankle", p[:, J[f"{side}_knee"]] + sag(thigh - knee, 0.43))
+        foot = 80.0 + 0.6 * (thigh - knee)  # degrees from straight down
+        put(f"{side}_toe", p[:, J[f"{side}_ankle"]] + sag(foot, 0.16))
+        sho = p[:, J["neck"]] + np.array([0.0, -0.03, 0.17 * z])
+        arm = -18.0 * np.sin(q)
+        put(f"{side}_shoulder", sho)
+        put(f"{side}_elbow", sho + sag(arm, 0.32))
+        put(f"{side}_wrist", p[:, J[f"{side}_elbow"]] + sag(arm + 15.0, 0.255))
+        put(f"{side}_hand", p[:, J[f"{side}_wrist"]] + sag(arm + 15.0, 0.085))
+    if heading_deg is not None:
+        h = np.deg2rad(heading_deg)
+        f = np.array([np.cos(h), 0.0, np.sin(h)])
+        right = np.cross(f, [0.0, 1.0, 0.0])
+        axes = np.stack([f, [0.0, 1.0, 0.0], right], axis=1)  # columns: camera axes in world
+        p = p @ axes.T + np.array([2.0, 0.0, -1.0])
+    return Motion3D(p, fps=fps, name="synthetic_walk", meta={"source": "synthetic_walk"})
