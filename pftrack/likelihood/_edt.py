@@ -32,58 +32,82 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def _column_pass(mask, g, cols):
+def _column_pass(mask, g, cols, r0, r1, c0, c1):
     """Vertical distances to the silhouette into ``g`` (H, W) int32.
 
-    Sweeps row by row (contiguous, branch-free, so it vectorises) rather than
-    column by column. Writes the indices of the columns that contain
-    silhouette pixels into ``cols`` (W,) and returns their count (0 for an
-    empty mask). Entries of other columns are >= ``H + W`` and must not be used.
+    ``r0..r1`` x ``c0..c1`` (inclusive) is a box containing every silhouette
+    pixel. Only its columns are written: inside the box by a downward and an
+    upward sweep, row by row (contiguous, branch-free, so they vectorise);
+    above and below it by the closed forms ``g(r0) + (r0 - y)`` and
+    ``g(r1) + (y - r1)`` (the nearest pixel of a column is its top or bottom
+    one). Columns of the box without silhouette get values >= ``H + W``;
+    columns outside the box are not touched and must not be read. Writes the
+    indices of the columns that contain silhouette pixels into ``cols`` (W,)
+    and returns their count (0 for an empty box, ``r0 > r1``).
     """
     H, W = mask.shape
+    if r0 > r1:
+        return 0
     big = np.int32(H + W)
     one = np.int32(1)
     zero = np.int32(0)
     # Row views and int32 constants let LLVM vectorise the sweeps.
-    g0 = g[0]
-    m0 = mask[0]
-    for x in range(W):
+    g0 = g[r0, c0:c1 + 1]
+    m0 = mask[r0, c0:c1 + 1]
+    bw = c1 - c0 + 1
+    for x in range(bw):
         g0[x] = zero if m0[x] != 0 else big
-    for y in range(1, H):
-        prev = g[y - 1]
-        cur = g[y]
-        my = mask[y]
-        for x in range(W):
+    for y in range(r0 + 1, r1 + 1):
+        prev = g[y - 1, c0:c1 + 1]
+        cur = g[y, c0:c1 + 1]
+        my = mask[y, c0:c1 + 1]
+        for x in range(bw):
             cur[x] = zero if my[x] != 0 else prev[x] + one
-    for y in range(H - 2, -1, -1):
-        nxt = g[y + 1]
-        cur = g[y]
-        for x in range(W):
+    for y in range(r1 - 1, r0 - 1, -1):
+        nxt = g[y + 1, c0:c1 + 1]
+        cur = g[y, c0:c1 + 1]
+        for x in range(bw):
             cur[x] = min(cur[x], nxt[x] + one)
+    for y in range(r0):
+        cur = g[y, c0:c1 + 1]
+        d = np.int32(r0 - y)
+        for x in range(bw):
+            cur[x] = g0[x] + d
+    g1 = g[r1, c0:c1 + 1]
+    for y in range(r1 + 1, H):
+        cur = g[y, c0:c1 + 1]
+        d = np.int32(y - r1)
+        for x in range(bw):
+            cur[x] = g1[x] + d
     n = 0
-    for x in range(W):
-        if g[0, x] < big:
-            cols[n] = x
+    for x in range(bw):
+        if g0[x] < big:
+            cols[n] = c0 + x
             n += 1
     return n
 
 
 @numba.njit(cache=True, nogil=True)
-def _envelope(grow, cols, ncols, v, zn, zd):
-    """Lower envelope of the parabolas of one row; returns its size (>= 1).
+def _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr):
+    """Lower envelope of the parabolas of one row; returns ``(size >= 1, pruned)``.
 
-    ``grow`` (W,) is the row of pass 1. ``v`` (W,) receives the apex columns;
-    parabola ``v[k]`` is lowest from breakpoint ``zn[k] / zd[k]`` (``zd > 0``;
-    ``k = 0`` means from minus infinity) to breakpoint ``k + 1``. Needs
-    ``ncols >= 1``.
+    ``grow`` (W,) is the row of pass 1 (read only in columns ``c0..c1``, the
+    box of ``_column_pass``). ``v`` (W,) receives the apex columns; parabola
+    ``v[k]`` is lowest from breakpoint ``zn[k] / zd[k]`` (``zd > 0``; ``k = 0``
+    means from minus infinity) to breakpoint ``k + 1``. The pruned columns
+    (module docstring) go to ``pr`` (W,), their count is returned. Needs
+    ``ncols >= 1``. Columns ``c0`` and ``c1`` are never pruned: their outer
+    neighbour has no silhouette pixel (or is off the grid).
     """
-    last = grow.shape[0] - 1
     k = -1
+    npr = 0
     for i in range(ncols):
         q = cols[i]
         gq = np.int64(grow[q])
-        if 0 < q < last and gq >= grow[q - 1] and gq >= grow[q + 1]:
-            continue  # never strictly nearest except to pixel q itself (module docstring)
+        if c0 < q < c1 and gq >= grow[q - 1] and gq >= grow[q + 1]:
+            pr[npr] = q  # never strictly nearest except to pixel q itself (module docstring)
+            npr += 1
+            continue
         hq = gq * gq + q * q
         num = np.int64(0)
         den = np.int64(1)
@@ -101,28 +125,57 @@ def _envelope(grow, cols, ncols, v, zn, zd):
         v[k] = q
         zn[k] = num
         zd[k] = den
-    return k + 1
+    return k + 1, npr
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, zn, zd, out):
+def _row_sq(grow, n, v, zn, zd, pr, npr, d2):
+    """Squared distances of one row into ``d2`` (W,) from its envelope.
+
+    Parabola ``k`` is the nearest for the pixels ``p`` with
+    ``z_k < p <= z_(k+1)`` (the breakpoints strictly increase), so each one
+    fills a run ``floor(z_k) + 1 .. floor(z_(k+1))`` by a branch-free loop.
+    ``floor(num / den)`` is exact in floating point: for a non-integer
+    quotient the distance to the next integer is >= 1/den, far more than the
+    rounding error ``|num / den| * 2**-53`` while ``|num| < 2**53``. Pruned
+    columns then take ``min(envelope, g^2)`` (module docstring).
+    """
+    W = d2.shape[0]
+    start = 0
+    for k in range(n):
+        if k + 1 < n:
+            f = math.floor(np.float64(zn[k + 1]) / np.float64(zd[k + 1]))
+            end = int(min(f, W - 1.0))
+        else:
+            end = W - 1
+        if end >= start:
+            r = v[k]
+            gr = np.int64(grow[r])
+            gr2 = gr * gr
+            for p in range(start, end + 1):
+                d = p - r
+                d2[p] = d * d + gr2
+            start = end + 1
+    for i in range(npr):
+        q = pr[i]
+        gq = np.int64(grow[q])
+        d2[q] = min(d2[q], gq * gq)
+
+
+@numba.njit(cache=True, nogil=True)
+def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
     ``out`` (H, W) float64; all ``inf`` when the mask is empty.
     """
     H, W = mask.shape
-    ncols = _column_pass(mask, g, cols)
+    ncols = _column_pass(mask, g, cols, 0, H - 1, 0, W - 1)
     if ncols == 0:
         out[:, :] = np.inf
         return
     for y in range(H):
         grow = g[y]
-        n = _envelope(grow, cols, ncols, v, zn, zd)
-        k = 0
+        n, npr = _envelope(grow, cols, ncols, 0, W - 1, v, zn, zd, pr)
+        _row_sq(grow, n, v, zn, zd, pr, npr, d2)
         for p in range(W):
-            while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
-                k += 1
-            r = v[k]
-            gr = np.int64(grow[r])
-            gp = np.int64(grow[p])
-            out[y, p] = math.sqrt(min((p - r) * (p - r) + gr * gr, gp * gp))
+            out[y, p] = math.sqrt(d2[p])

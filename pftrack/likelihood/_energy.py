@@ -12,12 +12,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._edt import _column_pass, _envelope
+from ._edt import _column_pass, _envelope, _row_sq
 from ._raster import _rasterize_union, _vertices_ok
 
 
 @numba.njit(cache=True, nogil=True)
-def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols, v, zn, zd):
+def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, d2):
     """Energy of one pose (M, K, 2) against the observed DT ``ci`` (H, W).
 
     ``sqrt_tab[d2] = sqrt(d2)`` for every squared distance the region can hold
@@ -26,32 +26,26 @@ def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols,
     """
     if not _vertices_ok(polys, limit):
         return invalid
-    _rasterize_union(polys, mask, cnt, xs, ws)
-    ncols = _column_pass(mask, g, cols)
+    r0, r1, c0, c1 = _rasterize_union(polys, mask, cnt, xs, ws)
+    ncols = _column_pass(mask, g, cols, r0, r1, c0, c1)
     if ncols == 0:
         return invalid
     H, W = mask.shape
     acc = 0.0
     for y in range(H):
         grow = g[y]
-        n = _envelope(grow, cols, ncols, v, zn, zd)
-        k = 0
+        n, npr = _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr)
+        _row_sq(grow, n, v, zn, zd, pr, npr, d2)
         cirow = ci[y]
         for p in range(W):
-            while k + 1 < n and zn[k + 1] < p * zd[k + 1]:
-                k += 1
-            r = v[k]
-            gr = np.int64(grow[r])
-            gp = np.int64(grow[p])
-            # The envelope omits pruned columns; g(p)^2 restores pixel p's own (see _edt).
-            e = sqrt_tab[min((p - r) * (p - r) + gr * gr, gp * gp)] - cirow[p]
+            e = sqrt_tab[d2[p]] - cirow[p]
             acc += e * e
     return acc / (H * W)
 
 
 @numba.njit(parallel=True, cache=True)
 def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss, colss, vs, zns, zds,
-                  out):
+                  prs, d2s, out):
     """Energies of P poses ``polys`` (P, M, K, 2) into ``out`` (P,).
 
     Scratch arrays have a leading thread axis (>= the number of threads) and
@@ -59,7 +53,8 @@ def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss
     ``masks`` and ``gs`` may have spare rows beyond H (padding between threads).
     """
     H = ci.shape[0]
+    W = ci.shape[1]
     for i in numba.prange(polys.shape[0]):
         t = numba.get_thread_id()
         out[i] = _energy_one(polys[i], ci, sqrt_tab, limit, invalid, masks[t, :H], gs[t, :H], cnts[t],
-                             xss[t], wss[t], colss[t], vs[t], zns[t], zds[t])
+                             xss[t], wss[t], colss[t], vs[t], zns[t], zds[t], prs[t], d2s[t, :W])

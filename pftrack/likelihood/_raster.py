@@ -29,6 +29,9 @@ def _fill_polygon(poly, mask, cnt, xs, ws):
     scratch: per-row crossing lists (a row meets each edge at most once, so K
     slots per row suffice). Vertices must be finite and of moderate size (the
     caller checks); coordinates far outside the grid are clipped here.
+
+    Returns the bounding box ``(r0, r1, c0, c1)`` (inclusive) of the pixels it
+    set, or ``(H, -1, W, -1)`` when it set none.
     """
     H, W = mask.shape
     K = poly.shape[0]
@@ -44,8 +47,12 @@ def _fill_polygon(poly, mask, cnt, xs, ws):
     # in floating point before any cast so huge coordinates cannot overflow.
     fr0 = max(math.ceil(ymin), 0.0)
     fr1 = min(math.ceil(ymax) - 1.0, H - 1.0)
+    br0 = H
+    br1 = -1
+    bc0 = W
+    bc1 = -1
     if fr0 > fr1:
-        return
+        return br0, br1, bc0, bc1
     r0 = int(fr0)
     r1 = int(fr1)
     for y in range(r0, r1 + 1):
@@ -95,16 +102,38 @@ def _fill_polygon(poly, mask, cnt, xs, ws):
             if wind != 0:
                 fa = max(math.ceil(xs[y, i]), 0.0)
                 fb = min(math.ceil(xs[y, i + 1]) - 1.0, W - 1.0)
-                for x in range(int(fa), int(fb) + 1):
-                    mask[y, x] = 1
+                if fa <= fb:
+                    a = int(fa)
+                    b = int(fb)
+                    for x in range(a, b + 1):
+                        mask[y, x] = 1
+                    br0 = min(br0, y)
+                    br1 = max(br1, y)
+                    bc0 = min(bc0, a)
+                    bc1 = max(bc1, b)
+    return br0, br1, bc0, bc1
 
 
 @numba.njit(cache=True, nogil=True)
 def _rasterize_union(polys, mask, cnt, xs, ws):
-    """Clear ``mask`` and OR the M polygons ``polys`` (M, K, 2) into it."""
+    """Clear ``mask`` and OR the M polygons ``polys`` (M, K, 2) into it.
+
+    Returns the bounding box ``(r0, r1, c0, c1)`` of the set pixels (inclusive;
+    ``r0 > r1`` when none is set).
+    """
+    H, W = mask.shape
     mask[:, :] = 0
+    r0 = H
+    r1 = -1
+    c0 = W
+    c1 = -1
     for m in range(polys.shape[0]):
-        _fill_polygon(polys[m], mask, cnt, xs, ws)
+        a0, a1, b0, b1 = _fill_polygon(polys[m], mask, cnt, xs, ws)
+        r0 = min(r0, a0)
+        r1 = max(r1, a1)
+        c0 = min(c0, b0)
+        c1 = max(c1, b1)
+    return r0, r1, c0, c1
 
 
 @numba.njit(cache=True, nogil=True)

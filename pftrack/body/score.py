@@ -1,0 +1,82 @@
+"""Scoring poses against an observed frame: the public entry point of the likelihood for trackers.
+
+``PoseScorer(frame_mask, model).score(states)`` poses the body model (already
+in the frame's pixel scale) at P states, maps its polygons into the
+likelihood's region of interest and returns the P energies of Eq. (13).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..likelihood import DEFAULT_HEIGHT, DEFAULT_MARGIN, SilhouetteLikelihood, make_roi
+from .model import BodyModel
+from .skinning import as_states
+
+
+def polygons(model: BodyModel, states) -> np.ndarray:
+    """Posed polygons of a body model, (P, M, K, 2) in the model's pixels.
+
+    Deformable: M = 5 part contours of K vertices; cardboard: M = 10 trapezoids of 4.
+    Non-finite states give non-finite vertices (the likelihood scores them invalid).
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        return model.pose(states)
+
+
+class PoseScorer:
+    """Energies of poses of a body model against one observed frame silhouette.
+
+    Parameters
+    ----------
+    frame_mask : (H, W) array_like
+        Observed silhouette in frame pixels (nonzero = foreground).
+    model : DeformableModel or CardboardModel
+        Body model in the frame's pixel scale (``model.scaled(...)`` it first if needed).
+    canonical_height, margin : float
+        Region of interest parameters of :func:`pftrack.likelihood.make_roi`.
+
+    Attributes
+    ----------
+    roi : pftrack.likelihood.Roi
+    likelihood : pftrack.likelihood.SilhouetteLikelihood
+    invalid_energy : float
+        The energy of invalid poses (larger than every valid energy, finite).
+
+    Raises
+    ------
+    pftrack.errors.PftrackError
+        The observed silhouette is empty.
+    """
+
+    def __init__(self, frame_mask, model: BodyModel, canonical_height: float = DEFAULT_HEIGHT,
+                 margin: float = DEFAULT_MARGIN):
+        self.model = model
+        self.roi, roi_mask = make_roi(frame_mask, canonical_height, margin)
+        self.likelihood = SilhouetteLikelihood(roi_mask, roi=self.roi)
+        self.invalid_energy = float(self.likelihood.invalid_energy)
+
+    def polygons_roi(self, states) -> np.ndarray:
+        """(P, M, K, 2) posed polygons in region-of-interest pixels."""
+        return self.roi.to_roi(polygons(self.model, states))
+
+    def score(self, states) -> np.ndarray:
+        """Energies (P,) of (P, 16) states (a single (16,) state gives shape (1,)).
+
+        States with a non-finite value, or whose model lies wholly outside the
+        region (or beyond the likelihood's coordinate limit), get
+        ``invalid_energy``; nothing raises for a bad state.
+        """
+        s = as_states(states)
+        out = np.full(len(s), self.invalid_energy)
+        ok = np.isfinite(s).all(axis=1)
+        if ok.any():
+            polys = self.polygons_roi(s[ok])
+            # Angles like 1e300 make sin/cos lose all meaning but stay finite; the
+            # kernel's own checks (non-finite, beyond COORD_LIMIT, nothing in the region) cover the rest.
+            out[ok] = self.likelihood.score(polys)
+        return out
+
+    def score_one(self, state) -> float:
+        """Energy of one (16,) state."""
+        return float(self.score(np.asarray(state, float)[None])[0])

@@ -1,0 +1,114 @@
+"""Skeleton subspace deformation (linear blend skinning) of the deformable model's contours.
+
+A contour vertex ``v`` of a part with bones 1 and 2 (middle joint ``j1``) is
+bound at the source pose by its coordinates in both bones' frames,
+``l_b = ((v - o_b)·e_b, (v - o_b)·n_b)`` (``o_b`` the bone's parent joint,
+``e_b`` its unit direction, ``n_b`` = ``e_b`` turned by +90 degrees), and a
+weight ``w`` of bone 2. Posed, ``v' = (1 - w) (o'_1 + L e'_1 + ...) + w (o'_2 + ...)``.
+
+The weight blends smoothly across the middle joint::
+
+    d = (v - j1) · a,       a = unit(e_1 + e_2)   (the joint's bisector axis)
+    w = smoothstep((d + h) / (2 h)),  smoothstep(t) = 3 t^2 - 2 t^3 on [0, 1]
+
+with ``h`` half the band, the band being ``band_factor`` times the part's
+width across the middle joint: vertices farther than ``h`` from the joint's
+bisector line follow one bone rigidly, those inside are blended, so the limb
+bends without a gap at the joint.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..pose import BONE_PARENT, BONE_REST_SIGN, N_DOF, forward_kinematics, unpack_state
+
+#: Default band of the blend, in widths of the part across its middle joint.
+DEFAULT_BAND = 1.0
+
+
+def as_states(states) -> np.ndarray:
+    """Validate (P, 16) states (a single (16,) state becomes (1, 16))."""
+    s = np.asarray(states, dtype=float)
+    if s.ndim == 1:
+        s = s[None]
+    if s.ndim != 2 or s.shape[1] != N_DOF:
+        raise ValueError(f"states must be an array (P, {N_DOF}) (14 angles in degrees, root x, y), "
+                         f"got shape {np.shape(states)}")
+    return s
+
+
+def bone_frames(angles_deg) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions ``e`` and normals ``n`` (..., 14, 2) of the bones at the given angles.
+
+    Taken from the angles, not from joint differences, so that a zero-length
+    (virtual) bone still has a frame.
+    """
+    a = np.deg2rad(np.asarray(angles_deg, dtype=float))
+    e = np.stack([np.sin(a), np.cos(a) * BONE_REST_SIGN], axis=-1)
+    n = np.stack([-e[..., 1], e[..., 0]], axis=-1)
+    return e, n
+
+
+def pose_joints(lengths, states) -> np.ndarray:
+    """(P, 15, 2) joints of a model with bone ``lengths`` at (P, 16) ``states``."""
+    angles, root = unpack_state(as_states(states))
+    return forward_kinematics(angles, root, lengths)
+
+
+def smoothstep(t) -> np.ndarray:
+    """``3 t^2 - 2 t^3`` on t clipped to [0, 1]: C1 blend from 0 to 1."""
+    t = np.clip(np.asarray(t, dtype=float), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def joint_axis(e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    """The bisector axis ``unit(e1 + e2)`` of a middle joint (``e1`` if the chain folds back)."""
+    s = e1 + e2
+    n = np.linalg.norm(s)
+    return s / n if n > 1e-6 else e1
+
+
+def binding_weights(vertices, joint, axis, band: float) -> np.ndarray:
+    """Weights (K,) of the second bone: smoothstep of the signed distance along ``axis``
+    from ``joint`` over a band of width ``band`` centred on the joint."""
+    d = (np.asarray(vertices, float) - joint) @ axis
+    h = max(float(band) / 2.0, 1e-6)
+    return smoothstep((d + h) / (2.0 * h))
+
+
+def local_coords(vertices, origin, e, n) -> np.ndarray:
+    """(K, 2) (along, perpendicular) coordinates of vertices in the frame (origin, e, n)."""
+    r = np.asarray(vertices, float) - origin
+    return np.stack([r @ e, r @ n], axis=-1)
+
+
+def pose_deformable(model, states) -> np.ndarray:
+    """Part contours of a deformable model at many poses, vectorised.
+
+    Parameters
+    ----------
+    model : pftrack.body.model.DeformableModel
+    states : (P, 16) array_like
+        14 angles (degrees) and root (x, y), model pixels.
+
+    Returns
+    -------
+    numpy.ndarray
+        (P, 5, K, 2) closed contours (x, y), ``PARTS`` order.
+    """
+    from .model import PART_BONE_INDEX
+
+    s = as_states(states)
+    angles, root = unpack_state(s)
+    joints = forward_kinematics(angles, root, model.lengths)  # (P, 15, 2)
+    e, n = bone_frames(angles)                                 # (P, 14, 2)
+    b = PART_BONE_INDEX                                        # (5, 2)
+    o = joints[:, BONE_PARENT[b]]                              # (P, 5, 2, 2): part, bone, xy
+    E, N = e[:, b], n[:, b]
+    w = np.stack([1.0 - model.weights, model.weights], axis=-1)  # (5, K, 2)
+    wa = w * model.local[..., 0]
+    wp = w * model.local[..., 1]
+    # v = sum_j w_j (o_j + a_j e_j + p_j n_j), summed over the part's two bones j.
+    return (np.einsum("qkj,Pqjc->Pqkc", w, o) + np.einsum("qkj,Pqjc->Pqkc", wa, E)
+            + np.einsum("qkj,Pqjc->Pqkc", wp, N))

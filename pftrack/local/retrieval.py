@@ -1,0 +1,223 @@
+"""Local region retrieval (paper Eq. 5-7): the N database examples nearest to a chunked query.
+
+The query at frame t is a chunk of k consecutive frames, k = frame rate / 5:
+its pose chunk is the previous estimates x_{t-k+1..t-1} plus the prediction
+y_t, its silhouette chunk the observed features s_{t-k+1..t}. A database row
+i is compared through the chunk of rows ending at i in its own sequence
+(clamped at the sequence's first frame). The pose distance is Eq. (6), the
+mean chord distance on the unit circle over the 10 joint angles, averaged
+over the chunk; the silhouette distance is the Euclidean distance between the
+concatenated chunk features. Each is min-max normalised over the database
+(Eq. 7) and they are mixed with weight alpha (Eq. 5).
+
+Per-frame distance vectors (one query frame against every database row) are
+the expensive part, and consecutive queries share all but one frame of each
+chunk; :class:`FrameDistanceCache` keeps them so that a tracker computes each
+observed frame's and each estimate's vector once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..database import MotionDatabase
+from ..errors import PftrackError
+from ..pose import N_JOINT_ANGLES
+from ._kernels import chunk_distances, feature_frame_distance2, pose_frame_distance
+
+DEFAULT_ALPHA = 0.8
+DEFAULT_REGION_SIZE = 60
+
+
+def chunk_length(fps: float) -> int:
+    """The paper's chunk length k = frame rate / 5 (at least 1)."""
+    return max(1, int(round(fps / 5.0)))
+
+
+@dataclass
+class RetrievalIndex:
+    """Database arrays prepared for fast chunked distances.
+
+    Attributes
+    ----------
+    cos, sin : (N, 10) float64, of the database joint angles
+    features : (N, 150) float32 (half the memory traffic of float64 for the
+        per-frame matrix-vector product; the features are in [0, 1])
+    feat_sq : (N,) float64 squared norms of the features
+    seq_start : (N,) int64, first row of each row's sequence; the row j frames
+        before i in its sequence is max(i - j, seq_start[i]) (clamped at the start)
+    k : chunk length
+    """
+
+    cos: np.ndarray
+    sin: np.ndarray
+    features: np.ndarray
+    feat_sq: np.ndarray
+    seq_start: np.ndarray
+    k: int
+
+    @classmethod
+    def build(cls, db: MotionDatabase, k: int | None = None) -> "RetrievalIndex":
+        """Prepare ``db`` for queries with chunks of ``k`` frames (default: fps / 5)."""
+        if len(db) == 0:
+            raise PftrackError("the motion database is empty")
+        k = chunk_length(db.fps) if k is None else int(k)
+        if k < 1:
+            raise PftrackError(f"chunk length must be at least 1, got {k}")
+        a = np.deg2rad(db.angles[:, :N_JOINT_ANGLES].astype(np.float64))
+        feats = np.ascontiguousarray(db.features, dtype=np.float32)
+        starts = np.array([s.start for s in db.sequences], dtype=np.int64)[db.seq]
+        f64 = feats.astype(np.float64)
+        return cls(np.cos(a), np.sin(a), feats, np.einsum("ij,ij->i", f64, f64), starts, k)
+
+    def pose_frame_distance(self, angles_deg: np.ndarray) -> np.ndarray:
+        """Eq. (6) between one pose (10 joint angles, degrees) and every database row: (N,)."""
+        a = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)[:N_JOINT_ANGLES])
+        return pose_frame_distance(self.cos, self.sin, a)
+
+    def pose_frame_distance_numpy(self, angles_deg: np.ndarray) -> np.ndarray:
+        """NumPy reference of :meth:`pose_frame_distance`."""
+        a = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)[:N_JOINT_ANGLES])
+        # |e^{ia} - e^{ib}|^2 = 2 - 2 cos(a - b); clip guards rounding just below zero.
+        c = self.cos * np.cos(a) + self.sin * np.sin(a)
+        return np.sqrt(np.clip(2.0 - 2.0 * c, 0.0, None)).mean(axis=1)
+
+    def feature_frame_distance2(self, feature: np.ndarray) -> np.ndarray:
+        """Squared Euclidean distance between one 150-bin feature and every row's: (N,)."""
+        return feature_frame_distance2(self.features, self.feat_sq, feature)
+
+    def feature_frame_distance2_numpy(self, feature: np.ndarray) -> np.ndarray:
+        """NumPy reference of :meth:`feature_frame_distance2`."""
+        f = np.asarray(feature, dtype=np.float64)
+        return np.clip(self.feat_sq - 2.0 * (self.features.astype(np.float64) @ f) + f @ f, 0.0, None)
+
+    def chunk_distances(self, pose_frames: list[np.ndarray],
+                        feature_frames: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Chunk distances from per-frame distance vectors, oldest first.
+
+        Parameters
+        ----------
+        pose_frames : list of (N,) arrays
+            Per-frame pose distances of the chunk's last mp frames (mp <= m).
+        feature_frames : list of (N,) arrays
+            Per-frame squared feature distances of the chunk's m frames t-m+1 .. t.
+
+        Returns
+        -------
+        d_x, d_s : (N,) arrays
+            Mean pose distance over the chunk and Euclidean chunk feature distance.
+        """
+        self._check_chunk(pose_frames, feature_frames)
+        P = np.ascontiguousarray(np.array(pose_frames, dtype=np.float64).reshape(-1, len(self.feat_sq)))
+        S = np.ascontiguousarray(np.array(feature_frames, dtype=np.float64))
+        return chunk_distances(P, np.arange(len(P)), S, np.arange(len(S)), self.seq_start)
+
+    def chunk_distances_numpy(self, pose_frames, feature_frames):
+        """NumPy reference of :meth:`chunk_distances` (the kernel's test compares the two)."""
+        self._check_chunk(pose_frames, feature_frames)
+        rows = np.arange(len(self.feat_sq))
+        dx = np.zeros(len(rows))
+        ds2 = np.zeros(len(rows))
+        for frames, acc in ((pose_frames, dx), (feature_frames, ds2)):
+            m = len(frames)
+            for j in range(m):  # j = lag: frame t - j is compared with row i - j
+                acc += frames[m - 1 - j][np.maximum(rows - j, self.seq_start)]
+        return dx / max(len(pose_frames), 1), np.sqrt(ds2)
+
+    def _check_chunk(self, pose_frames, feature_frames) -> None:
+        m = len(feature_frames)
+        if m == 0 or m > self.k or len(pose_frames) > m:
+            raise PftrackError(f"a query chunk needs 1..{self.k} silhouette frames and at most as "
+                               f"many poses, got {len(feature_frames)} and {len(pose_frames)}")
+
+
+def _minmax(d: np.ndarray) -> np.ndarray:
+    lo, hi = d.min(), d.max()
+    return (d - lo) / (hi - lo) if hi > lo else np.zeros_like(d)
+
+
+def combined_distance(d_x: np.ndarray, d_s: np.ndarray, alpha: float = DEFAULT_ALPHA) -> np.ndarray:
+    """Eq. (5) with both distances min-max normalised over the database (Eq. 7)."""
+    return alpha * _minmax(d_x) + (1.0 - alpha) * _minmax(d_s)
+
+
+def nearest(d: np.ndarray, n: int, exclude: np.ndarray | None = None) -> np.ndarray:
+    """Indices of the ``n`` smallest values of ``d`` in increasing order (ties by index)."""
+    if exclude is not None:
+        d = np.where(exclude, np.inf, d)
+    n = min(int(n), int(np.isfinite(d).sum()))
+    if n <= 0:
+        raise PftrackError("no database rows left to form a local region")
+    part = np.argpartition(d, n - 1)[:n]
+    return part[np.lexsort((part, d[part]))]
+
+
+class FrameDistanceCache:
+    """Per-frame distance vectors of a track, each computed once and kept for k frames.
+
+    The vectors live in two ring buffers of k rows (one per frame of a chunk),
+    so a query reads them in place instead of stacking copies.
+    """
+
+    def __init__(self, index: RetrievalIndex):
+        self.index = index
+        n = len(index.feat_sq)
+        self._pose_ring = np.zeros((index.k, n))
+        self._feat_ring = np.zeros((index.k, n))
+        self._has_pose: set[int] = set()
+        self._has_feat: set[int] = set()
+
+    def _slot(self, t: int) -> int:
+        return t % self.index.k
+
+    def set_feature(self, t: int, feature: np.ndarray) -> None:
+        """Record the observed silhouette feature of frame t (forgets frames t-k and older)."""
+        self._feat_ring[self._slot(t)] = self.index.feature_frame_distance2(feature)
+        self._has_feat = {f for f in self._has_feat if f > t - self.index.k} | {t}
+        self._has_pose = {f for f in self._has_pose if f > t - self.index.k and f != t}
+
+    def set_pose(self, t: int, angles_deg: np.ndarray) -> None:
+        """Record the pose (the estimate) of frame t for the queries of later frames."""
+        if t not in self._has_feat:
+            raise PftrackError(f"record frame {t}'s silhouette feature before its pose")
+        self._pose_ring[self._slot(t)] = self.index.pose_frame_distance(angles_deg)
+        self._has_pose.add(t)
+
+    def query(self, t: int, prediction_deg: np.ndarray | None, alpha: float = DEFAULT_ALPHA) -> np.ndarray:
+        """Combined distance (Eq. 5) of every database row to the chunk ending at frame t.
+
+        The silhouette chunk is the recorded features of frames t-k+1..t; the
+        pose chunk the recorded poses of the latest contiguous frames before t
+        plus ``prediction_deg`` for frame t (the chunks are shorter at the start
+        of a track). With ``prediction_deg=None`` only the silhouette chunk
+        counts (re-initialisation after a loss).
+        """
+        k = self.index.k
+        if t not in self._has_feat:
+            raise PftrackError(f"no silhouette feature recorded for frame {t}")
+        frames = []
+        for f in range(t, t - k, -1):
+            if f not in self._has_feat:
+                break
+            frames.append(f)
+        frames.reverse()
+        feat_slots = np.array([self._slot(f) for f in frames])
+        if prediction_deg is None:
+            _, d_s = chunk_distances(self._pose_ring, feat_slots[:0], self._feat_ring, feat_slots,
+                                     self.index.seq_start)
+            return _minmax(d_s)
+        pose_frames = [t]
+        for f in range(t - 1, frames[0] - 1, -1):
+            if f not in self._has_pose:
+                break
+            pose_frames.append(f)
+        pose_frames.reverse()
+        # The prediction takes frame t's slot until set_pose(t, estimate) replaces it.
+        self._pose_ring[self._slot(t)] = self.index.pose_frame_distance(prediction_deg)
+        self._has_pose.discard(t)
+        pose_slots = np.array([self._slot(f) for f in pose_frames])
+        d_x, d_s = chunk_distances(self._pose_ring, pose_slots, self._feat_ring, feat_slots,
+                                   self.index.seq_start)
+        return combined_distance(d_x, d_s, alpha)
