@@ -153,6 +153,37 @@ def cmd_demo(args) -> int:
     return 0
 
 
+# -- body ------------------------------------------------------------------------------------
+
+def cmd_body_build(args) -> int:
+    from .body import build_from_annotation, build_from_render, save_model
+
+    if args.from_render:
+        if args.joints:
+            raise PftrackError("--joints goes with --mask, not with --from-render (the render has truth.csv)")
+        model = build_from_render(args.from_render, frame=args.frame, kind=args.model, K=args.K)
+    else:
+        if not args.joints:
+            raise PftrackError("--mask needs --joints J.json (the 15 joints of that frame)")
+        model = build_from_annotation(args.mask, args.joints, kind=args.model, K=args.K)
+    save_model(model, args.out)
+    rep = model.source.get("replicated") or {}
+    _say(args, f"wrote {args.out}: {model.kind} body model, K={model.K}, height {model.height_px:g} px"
+               + (f"; replicated {', '.join(f'{h} from {v}' for h, v in rep.items())}" if rep else ""))
+    return 0
+
+
+# -- bench -----------------------------------------------------------------------------------
+
+def cmd_bench_likelihood(args) -> int:
+    from .bench.likelihood import run_likelihood_benchmark
+
+    res = run_likelihood_benchmark(particles=args.particles, repeats=args.repeats, verbose=not args.json)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    return 0
+
+
 # -- parser ------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -223,6 +254,34 @@ def build_parser() -> argparse.ArgumentParser:
     gf.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF, BVH)")
     gf.add_argument("--out", metavar="FILE", help="output JSON (default: the package's gait_model.json)")
     gf.set_defaults(func=cmd_gait_fit)
+
+    bo = sub.add_parser("body", parents=[common], help="build body models (deformable or cardboard)")
+    bos = bo.add_subparsers(dest="body_command", metavar="SUBCOMMAND")
+    bos.required = True
+    bb = bos.add_parser("build", parents=[common],
+                        help="build a body model from a rendered frame or an annotated real frame")
+    bsrc = bb.add_mutually_exclusive_group(required=True)
+    bsrc.add_argument("--from-render", metavar="DIR", help="render folder written by `pftrack render --parts`")
+    bsrc.add_argument("--mask", metavar="M.png", help="silhouette of a real frame (with --joints)")
+    bb.add_argument("--joints", metavar="J.json", help="the 15 joints of the --mask frame (docs/body_models.md)")
+    bb.add_argument("--frame", type=int, default=0, metavar="K", help="--from-render: frame index (default 0)")
+    bb.add_argument("--model", choices=("deformable", "cardboard"), default="deformable",
+                    help="model kind (default deformable)")
+    bb.add_argument("--K", type=_positive_int, default=64, metavar="N",
+                    help="vertices per part contour of the deformable model (default 64)")
+    bb.add_argument("--out", required=True, metavar="BODY.json", help="output body model file")
+    bb.set_defaults(func=cmd_body_build)
+
+    be = sub.add_parser("bench", parents=[common], help="benchmarks (print numbers, optionally JSON)")
+    bes = be.add_subparsers(dest="bench_command", metavar="SUBCOMMAND")
+    bes.required = True
+    bl = bes.add_parser("likelihood", parents=[common], help="particles per second of the silhouette likelihood")
+    bl.add_argument("--particles", type=_positive_int, default=2000, metavar="N",
+                    help="particles per timed run (default 2000)")
+    bl.add_argument("--repeats", type=_positive_int, default=5, metavar="R",
+                    help="timed runs per variant (default 5)")
+    bl.add_argument("--json", action="store_true", help="print the result as JSON instead of the report")
+    bl.set_defaults(func=cmd_bench_likelihood)
     return p
 
 

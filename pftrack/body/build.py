@@ -269,8 +269,28 @@ def _segment_distance(px: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarra
 BONE_OWNER = tuple(b.part if b.part != "virtual" else "torso" for b in BONE_TABLE)
 
 
+#: The hand's reach beyond the wrist, as a fraction of the forearm's length.
+HAND_EXTENSION = 0.35
+#: Typical half-widths of the bones' flesh as fractions of the person's height (side view).
+#: Distances are measured in these units, so an arm lying over the trunk claims
+#: a strip about its own width, not every trunk pixel nearer to it than to the spine.
+BONE_RADIUS_FRAC = {"torso": 0.085, "head": 0.05, "thigh": 0.045, "shin": 0.033,
+                    "upper_arm": 0.027, "forearm": 0.023, "virtual": 0.085}
+
+
+def _bone_radius_frac(name: str) -> float:
+    if name.startswith("v_"):
+        return BONE_RADIUS_FRAC["virtual"]
+    return BONE_RADIUS_FRAC[name.split("_", 1)[1] if name[:2] in ("l_", "r_") else name]
+
+
 def split_parts(mask, joints) -> dict:
-    """Split a silhouette into the five parts: each pixel goes to the part of its nearest bone.
+    """Split a silhouette into the five parts by nearest bone.
+
+    Each pixel goes to the part owning the bone that minimises ``d_b / r_b``:
+    ``d_b`` the distance to the bone segment, ``r_b`` a typical half-width of
+    that bone (:data:`BONE_RADIUS_FRAC` times the silhouette's height). The
+    virtual bones run inside the trunk, so they belong to the torso.
 
     Parameters
     ----------
@@ -281,19 +301,37 @@ def split_parts(mask, joints) -> dict:
     Returns
     -------
     dict
-        Part -> (H, W) bool mask; the parts tile the silhouette. Ties between
-        bones at the same place (two overlapping arms) go to the bone listed first.
+        Part -> (H, W) bool mask; their union is the silhouette. An arm over
+        the trunk belongs to both the arm and the torso. Ties between bones at
+        the same place (two overlapping arms) go to the bone listed first.
     """
     m = np.asarray(mask) != 0
     j = np.asarray(joints, float)
     ys, xs = np.nonzero(m)
+    if ys.size == 0:
+        return {p: np.zeros(m.shape, bool) for p in PARTS}
     px = np.stack([xs, ys], axis=1).astype(float)
-    dist = np.stack([_segment_distance(px, j[BONE_PARENT[i]], j[BONE_CHILD[i]]) for i in range(len(BONE_TABLE))])
-    owner = np.array([PARTS.index(p) for p in BONE_OWNER])[np.argmin(dist, axis=0)]
+    height = float(ys.max() - ys.min() + 1)
+    ends = j[BONE_CHILD].copy()
+    for b in ("l_forearm", "r_forearm"):
+        # The hand hangs beyond the wrist joint: the forearm's segment reaches over it.
+        i = BONE_INDEX[b]
+        ends[i] += HAND_EXTENSION * (j[BONE_CHILD[i]] - j[BONE_PARENT[i]])
+    radius = np.array([_bone_radius_frac(b.name) for b in BONE_TABLE]) * height
+    rel = np.stack([_segment_distance(px, j[BONE_PARENT[i]], ends[i]) for i in range(len(BONE_TABLE))]) \
+        / radius[:, None]
+    owner = np.array([PARTS.index(p) for p in BONE_OWNER])[np.argmin(rel, axis=0)]
+    torso_bones = np.array([p == "torso" for p in BONE_OWNER])
+    # The trunk under an arm is still trunk: the torso also keeps the arm pixels within its radius,
+    # so its outline has no arm-shaped notch once the arm swings away.
+    in_trunk = rel[torso_bones].min(axis=0) <= 1.0
     out = {}
     for i, p in enumerate(PARTS):
+        sel = owner == i
+        if p == "torso":
+            sel |= in_trunk & np.isin(owner, [PARTS.index("l_arm"), PARTS.index("r_arm")])
         pm = np.zeros(m.shape, bool)
-        pm[ys[owner == i], xs[owner == i]] = True
+        pm[ys[sel], xs[sel]] = True
         out[p] = pm
     return out
 

@@ -24,7 +24,7 @@ import numpy as np
 from ..pose import BONE_PARENT, BONE_REST_SIGN, N_DOF, forward_kinematics, unpack_state
 
 #: Default band of the blend, in widths of the part across its middle joint.
-DEFAULT_BAND = 1.0
+DEFAULT_BAND = 1.5
 
 
 def as_states(states) -> np.ndarray:

@@ -99,15 +99,25 @@ def _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr):
     ``ncols >= 1``. Columns ``c0`` and ``c1`` are never pruned: their outer
     neighbour has no silhouette pixel (or is off the grid).
     """
-    k = -1
+    # Split the columns into kept and pruned without branches (the test is
+    # data dependent and would mispredict); the kept ones go to the front of
+    # ``pr`` temporarily... no: kept into ``v`` is overwritten, so use two
+    # compactions into the two ends of ``pr``.
+    W = grow.shape[0]
+    nk = 0
     npr = 0
     for i in range(ncols):
         q = cols[i]
+        gq = grow[q]
+        keep = (q == c0) | (q == c1) | (gq < grow[q - 1]) | (gq < grow[q + 1])
+        pr[nk] = q
+        pr[W - 1 - npr] = q
+        nk += keep
+        npr += 1 - keep
+    k = -1
+    for i in range(nk):
+        q = pr[i]
         gq = np.int64(grow[q])
-        if c0 < q < c1 and gq >= grow[q - 1] and gq >= grow[q + 1]:
-            pr[npr] = q  # never strictly nearest except to pixel q itself (module docstring)
-            npr += 1
-            continue
         hq = gq * gq + q * q
         num = np.int64(0)
         den = np.int64(1)
@@ -129,41 +139,42 @@ def _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr):
 
 
 @numba.njit(cache=True, nogil=True)
-def _row_sq(grow, n, v, zn, zd, pr, npr, d2):
+def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk):
     """Squared distances of one row into ``d2`` (W,) from its envelope.
 
     Parabola ``k`` is the nearest for the pixels ``p`` with
-    ``z_k < p <= z_(k+1)`` (the breakpoints strictly increase), so each one
-    fills a run ``floor(z_k) + 1 .. floor(z_(k+1))`` by a branch-free loop.
-    ``floor(num / den)`` is exact in floating point: for a non-integer
-    quotient the distance to the next integer is >= 1/den, far more than the
-    rounding error ``|num / den| * 2**-53`` while ``|num| < 2**53``. Pruned
-    columns then take ``min(envelope, g^2)`` (module docstring).
+    ``z_k < p <= z_(k+1)`` (the breakpoints strictly increase), i.e. from
+    ``s_k = floor(z_k) + 1``. ``floor(num / den)`` is exact in floating point:
+    for a non-integer quotient the distance to the next integer is >= 1/den,
+    more than the rounding error ``|num / den| * 2**-53`` while ``|num| < 2**53``.
+    ``mark[s_k] = k`` and a running maximum give each pixel its parabola
+    without a data-dependent branch. Pruned columns (the last ``npr`` entries
+    of ``pr``) then take ``min(envelope, g^2)`` (module docstring).
     """
     W = d2.shape[0]
-    start = 0
+    for p in range(W + 1):
+        mark[p] = 0
     for k in range(n):
-        if k + 1 < n:
-            f = math.floor(np.float64(zn[k + 1]) / np.float64(zd[k + 1]))
-            end = int(min(f, W - 1.0))
-        else:
-            end = W - 1
-        if end >= start:
-            r = v[k]
-            gr = np.int64(grow[r])
-            gr2 = gr * gr
-            for p in range(start, end + 1):
-                d = p - r
-                d2[p] = d * d + gr2
-            start = end + 1
-    for i in range(npr):
+        r = v[k]
+        gr = np.int64(grow[r])
+        hk[k] = gr * gr
+    for k in range(1, n):
+        f = math.floor(np.float64(zn[k]) / np.float64(zd[k])) + 1.0
+        s = int(min(max(f, 0.0), np.float64(W)))
+        mark[s] = k
+    o = 0
+    for p in range(W):
+        o = max(o, mark[p])
+        d = p - v[o]
+        d2[p] = d * d + hk[o]
+    for i in range(W - npr, W):
         q = pr[i]
         gq = np.int64(grow[q])
         d2[q] = min(d2[q], gq * gq)
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, out):
+def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
     ``out`` (H, W) float64; all ``inf`` when the mask is empty.
@@ -176,6 +187,6 @@ def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, out):
     for y in range(H):
         grow = g[y]
         n, npr = _envelope(grow, cols, ncols, 0, W - 1, v, zn, zd, pr)
-        _row_sq(grow, n, v, zn, zd, pr, npr, d2)
+        _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk)
         for p in range(W):
             out[y, p] = math.sqrt(d2[p])

@@ -82,6 +82,8 @@ class _Scratch:
         self.zd = np.ones((n, wp), np.int64)
         self.pr = np.zeros((n, wp), np.int32)
         self.d2 = np.zeros((n, wp), np.int64)
+        self.mark = np.zeros((n, wp), np.int64)
+        self.hk = np.zeros((n, wp), np.int64)
 
 
 def rasterize(polys, shape) -> np.ndarray:
@@ -134,7 +136,7 @@ def distance_transform(mask) -> np.ndarray:
     h, w = m.shape
     out = np.empty((h, w), np.float64)
     s = _Scratch(1, (h, w), 3)
-    _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], s.pr[0], s.d2[0, :w], out)
+    _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], s.pr[0], s.d2[0, :w], s.mark[0], s.hk[0], out)
     return out
 
 
@@ -211,7 +213,8 @@ class SilhouetteLikelihood:
             return out
         s = self._buffers(a.shape[2])
         _score_kernel(a, self.observed_dt, self._sqrt_tab, COORD_LIMIT, self.invalid_energy, s.mask, s.g,
-                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.d2, out)
+                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.d2,
+                      s.mark, s.hk, out)
         return out
 
     def score_one(self, polys) -> float:

@@ -1,0 +1,152 @@
+"""Annealed particle search (Deutscher, Blake and Reid 2000) for the per-frame MAP pose.
+
+Layer by layer the particles are weighted by exp(-beta_l O), beta_l chosen so
+that the effective sample size is ``ess_fraction`` x P (solved with
+``scipy.optimize.brentq`` on the log weights), resampled systematically and
+diffused with a spread that shrinks from layer to layer. All particles of a
+layer are scored in one call of the objective (one parallel numba likelihood
+call). The estimate is the best particle seen (the MAP particle); the last
+layer's weighted particles give the posterior mean and per-DOF spread.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..angles import circular_mean_deg, wrap_deg
+from ..errors import PftrackError
+from ..pose import N_BONES
+from .resampling import effective_sample_size, normalise_log_weights, systematic_resample
+
+DEFAULT_PARTICLES = 300
+DEFAULT_LAYERS = 5
+DEFAULT_ESS_FRACTION = 0.5
+DEFAULT_SHRINK = 0.6  # diffusion spread factor applied once per layer
+_BETA_MAX = 1e12
+
+
+@dataclass
+class APFResult:
+    """Outcome of one frame's annealed search.
+
+    Attributes
+    ----------
+    state : (16,) the MAP particle
+    energy : its objective value
+    mean : (16,) weighted mean of the last layer (angles circular)
+    std : (16,) weighted per-DOF standard deviation of the last layer
+    betas : inverse temperatures of the layers
+    evaluations : number of particles scored
+    degenerate : True if some layer's energies were all equal or all invalid
+    """
+
+    state: np.ndarray
+    energy: float
+    mean: np.ndarray
+    std: np.ndarray
+    betas: list[float]
+    evaluations: int
+    degenerate: bool
+
+
+def solve_beta(energies: np.ndarray, target_ess: float) -> float:
+    """Inverse temperature beta >= 0 with ESS(exp(-beta E)) = target_ess.
+
+    ESS decreases from P at beta = 0 towards the number of minimum-energy
+    particles; if that number is at least the target (flat energies) the
+    largest bracket value is returned.
+    """
+    e = np.asarray(energies, float)
+    finite = np.isfinite(e)
+    if finite.sum() <= 1:
+        return 0.0
+    d = e[finite] - e[finite].min()
+    if d.max() <= 0.0:
+        return 0.0
+
+    def f(beta):
+        return effective_sample_size(normalise_log_weights(-beta * d)) - target_ess
+
+    if f(0.0) <= 0.0:
+        return 0.0
+    hi = 1.0 / max(np.median(d[d > 0]) if (d > 0).any() else 1.0, 1e-300)
+    while f(hi) > 0.0:
+        hi *= 4.0
+        if hi > _BETA_MAX:
+            return _BETA_MAX
+    return float(brentq(f, 0.0, hi, xtol=1e-12 * hi, rtol=1e-10))
+
+
+def _weighted_stats(states, w):
+    mean = np.empty(states.shape[1])
+    mean[:N_BONES] = circular_mean_deg(states[:, :N_BONES], axis=0, weights=w)
+    mean[N_BONES:] = w @ states[:, N_BONES:]
+    dev = states - mean
+    dev[:, :N_BONES] = wrap_deg(dev[:, :N_BONES])
+    std = np.sqrt(np.clip(w @ (dev * dev), 0.0, None))
+    return mean, std
+
+
+def annealed_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random.Generator,
+                    n_particles: int = DEFAULT_PARTICLES, n_layers: int = DEFAULT_LAYERS,
+                    ess_fraction: float = DEFAULT_ESS_FRACTION, shrink: float = DEFAULT_SHRINK,
+                    min_std: np.ndarray | float = 0.05, extra: np.ndarray | None = None) -> APFResult:
+    """Annealed particle search from the Gaussian proposal N(mean, cov) over the 16 DOF.
+
+    Parameters
+    ----------
+    objective : callable
+        (P, 16) -> (P,) energies (+inf for invalid states).
+    mean : (16,) proposal mean (the initial point: AR(2) prediction, previous v, COM-moved p)
+    cov : (16, 16) proposal covariance
+    rng : numpy.random.Generator
+    n_particles, n_layers : particle count P and number of annealing layers L
+    ess_fraction : the effective sample size kept by each layer's weights, as a fraction of P
+    shrink : diffusion spread factor per layer
+    min_std : floor of the diffusion standard deviation per DOF
+    extra : (E, 16), optional
+        Additional particles put into the first layer (e.g. the initial point itself).
+    """
+    if n_particles < 2 or n_layers < 1:
+        raise PftrackError("the annealed search needs at least 2 particles and 1 layer")
+    if not 0.0 < ess_fraction < 1.0:
+        raise PftrackError(f"ess_fraction must be in (0, 1), got {ess_fraction}")
+    mean = np.asarray(mean, float)
+    chol = np.linalg.cholesky(np.asarray(cov, float))
+    x = mean + rng.standard_normal((n_particles, len(mean))) @ chol.T
+    if extra is not None:
+        x[: len(extra)] = extra
+    x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
+    e = np.asarray(objective(x), float)
+    n_eval = len(x)
+    best_i = int(np.argmin(e))
+    best_x, best_e = x[best_i].copy(), float(e[best_i])
+    floor = np.broadcast_to(np.asarray(min_std, float), mean.shape)
+    betas, degenerate = [], False
+    spread = np.sqrt(np.diag(cov))
+    for layer in range(n_layers):
+        beta = solve_beta(e, ess_fraction * n_particles)
+        betas.append(beta)
+        finite = np.isfinite(e)
+        if not finite.any() or beta == 0.0:
+            degenerate = True
+        log_w = np.where(finite, -beta * (e - (e[finite].min() if finite.any() else 0.0)), -np.inf)
+        w = normalise_log_weights(log_w)
+        if layer == n_layers - 1:
+            break
+        idx = systematic_resample(w, rng)
+        x, e = x[idx], e[idx]
+        _, layer_std = _weighted_stats(x, np.full(len(x), 1.0 / len(x)))
+        spread = np.maximum(np.minimum(layer_std, spread) * shrink, floor)
+        x = x + rng.standard_normal(x.shape) * spread
+        x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
+        e = np.asarray(objective(x), float)
+        n_eval += len(x)
+        i = int(np.argmin(e))
+        if e[i] < best_e:
+            best_x, best_e = x[i].copy(), float(e[i])
+    m, s = _weighted_stats(x, w)
+    return APFResult(best_x, best_e, m, s, betas, n_eval, degenerate)

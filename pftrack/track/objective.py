@@ -1,0 +1,56 @@
+"""The objective O(x, v, p) = a E_lik + b E_static + c E_dyn of the paper (Eq. 17-19)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..local.dynamics import ARModel
+from ..local.prior import GaussianPrior
+from ..pose import N_JOINT_ANGLES
+
+# Weights chosen on training data only (see docs/tracking.md for the procedure and figures).
+DEFAULT_WEIGHTS = (1.0, 1.0, 1.0)
+
+
+@dataclass
+class Objective:
+    """The energy of one frame, vectorised over candidate states.
+
+    Attributes
+    ----------
+    likelihood : callable
+        (P, 16) states -> (P,) E_lik (e.g. ``pftrack.body.score.PoseScorer.score``).
+    prior : GaussianPrior
+        The local static prior N(r_t, R_t) over the 10 joint angles.
+    dynamics : ARModel or None
+        The AR(2) model for this frame; None drops E_dyn (the first frames).
+    x_prev, x_prev2 : (10,) arrays
+        The previous two estimates' joint angles.
+    weights : (a, b, c)
+    """
+
+    likelihood: object
+    prior: GaussianPrior
+    dynamics: ARModel | None
+    x_prev: np.ndarray
+    x_prev2: np.ndarray
+    weights: tuple[float, float, float] = DEFAULT_WEIGHTS
+
+    def terms(self, states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(E_lik, E_static, E_dyn), each (P,)."""
+        s = np.atleast_2d(np.asarray(states, float))
+        x = s[:, :N_JOINT_ANGLES]
+        e_lik = np.asarray(self.likelihood(s), float)
+        e_static = self.prior.energy(x)
+        e_dyn = (self.dynamics.energy(x, self.x_prev, self.x_prev2) if self.dynamics is not None
+                 else np.zeros(len(s)))
+        return e_lik, e_static, e_dyn
+
+    def __call__(self, states) -> np.ndarray:
+        """O for each of the (P, 16) states: (P,); non-finite states get +inf."""
+        a, b, c = self.weights
+        e_lik, e_static, e_dyn = self.terms(states)
+        o = a * e_lik + b * e_static + c * e_dyn
+        return np.where(np.isfinite(o), o, np.inf)

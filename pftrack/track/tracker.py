@@ -1,0 +1,296 @@
+"""The frame loop of Sec. 2.4 (Steps 1-5) behind one interface for both search methods.
+
+Per frame t, with the previous estimates and the prediction y_t:
+
+1. retrieve the local region (chunked query, Eq. 5-7);
+2. fit the local static prior N(r_t, R_t);
+3. fit the local AR(2) model used for frame t+1 (or keep the global one);
+4. search the MAP state of O = a E_lik + b E_static + c E_dyn from
+   p0 = p_{t-1} + COM(I_t) - COM(I_{t-1}), v0 = v_{t-1}, x0 = y_t,
+   with the optimizer or the annealed particle search;
+5. predict y_{t+1} = A x_t + B x_{t-1}.
+
+A frame whose energy is far above the track's running level is marked
+``lost``; the tracker then re-initialises from the database by the silhouette
+chunk alone and, if that explains the frame better, marks it ``reinit``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+from ..angles import wrap_deg
+from ..database import MotionDatabase
+from ..errors import PftrackError
+from ..features import silhouette_feature
+from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clips
+from ..local.prior import fit_static_prior
+from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
+                               RetrievalIndex, nearest)
+from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
+from ..posesio import PoseTable
+from .apf import DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, annealed_search
+from .objective import DEFAULT_WEIGHTS, Objective
+from .optimizer import DEFAULT_MAX_EVALS, optimize_map
+
+METHODS = ("apf", "optimizer")
+DYNAMICS = ("local", "global")
+
+
+@dataclass
+class TrackerSettings:
+    """Settings of a track (all have defaults chosen on training data; see docs/tracking.md)."""
+
+    method: str = "apf"
+    dynamics: str = "local"
+    region_size: int = DEFAULT_REGION_SIZE
+    alpha: float = DEFAULT_ALPHA
+    weights: tuple[float, float, float] = DEFAULT_WEIGHTS
+    particles: int = DEFAULT_PARTICLES
+    layers: int = DEFAULT_LAYERS
+    ess_fraction: float = DEFAULT_ESS_FRACTION
+    proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
+    min_angle_std: float = 1.5        # degrees, floor of the proposal's joint-angle std
+    virtual_std: float = 2.0          # degrees, proposal std of the virtual angles
+    root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
+    max_evals: int = DEFAULT_MAX_EVALS
+    lost_factor: float = 3.0          # energy above lost_factor x running median -> lost
+    lost_window: int = 10
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise PftrackError(f"unknown search method {self.method!r} (choose {', '.join(METHODS)})")
+        if self.dynamics not in DYNAMICS:
+            raise PftrackError(f"unknown dynamics {self.dynamics!r} (choose {', '.join(DYNAMICS)})")
+        if self.region_size < 3:
+            raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
+
+
+@dataclass
+class TrackResult:
+    """Per-frame outputs of a track.
+
+    Attributes
+    ----------
+    states : (F, 16) estimates [x, v, p] (NaN where unknown)
+    spread : (F, 16) posterior standard deviation (apf), NaN for the optimizer
+    energy : (F,) objective at the estimate
+    status : list of str, ``ok``, ``lost``, ``reinit`` or ``no_silhouette``
+    seconds : (F,) wall time per frame
+    joints : (F, 15, 2) joint positions of the estimates
+    settings : dict
+    """
+
+    states: np.ndarray
+    spread: np.ndarray
+    energy: np.ndarray
+    status: list[str]
+    seconds: np.ndarray
+    joints: np.ndarray
+    settings: dict = field(default_factory=dict)
+
+    def to_table(self, fps: float) -> PoseTable:
+        """The track as a :class:`~pftrack.posesio.PoseTable` (for ``poses.csv``)."""
+        n = len(self.states)
+        return PoseTable(frame=np.arange(n), time_s=np.arange(n) / float(fps),
+                         angles=self.states[:, :N_BONES], joints=self.joints,
+                         spread=self.spread, energy=self.energy, status=list(self.status))
+
+
+def center_of_mass(mask: np.ndarray) -> np.ndarray | None:
+    """(x, y) centroid of a mask's foreground, or None when empty."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    return np.array([xs.mean(), ys.mean()])
+
+
+class Tracker:
+    """Tracks a silhouette sequence with the paper's local models.
+
+    Parameters
+    ----------
+    db : MotionDatabase
+        Training database (must not hold the tracked motion for an honest test).
+    body : body model
+        ``pftrack.body`` model in the frame's pixel scale (``.lengths``, ``.pose``, ``.joints``).
+    settings : TrackerSettings
+    seed : int
+        Seed of the ``numpy.random.Generator`` of the particle search.
+    scorer_factory : callable, optional
+        (frame mask, body) -> callable (P, 16) -> (P,) E_lik; default
+        ``pftrack.body.score.PoseScorer(mask, body).score``.
+    global_model : ARModel, optional
+        The global AR(2) (GD); fitted from ``db`` when needed and not given.
+    """
+
+    def __init__(self, db: MotionDatabase, body, settings: TrackerSettings | None = None,
+                 seed: int = 0, scorer_factory: Callable | None = None,
+                 global_model: ARModel | None = None):
+        self.db = db
+        self.body = body
+        self.settings = settings or TrackerSettings()
+        self.seed = int(seed)
+        self.index = RetrievalIndex.build(db)
+        if scorer_factory is None:
+            from ..body.score import PoseScorer
+
+            def scorer_factory(mask, model):
+                return PoseScorer(mask, model).score
+        self.scorer_factory = scorer_factory
+        self._starts = np.array([s.start for s in db.sequences], np.int64)[db.seq]
+        self._lens = np.array([s.n_frames for s in db.sequences], np.int64)[db.seq]
+        self._db_angles = db.angles.astype(np.float64)
+        if self.settings.dynamics == "global":
+            self.global_model = global_model or fit_global_ar2(db)
+        else:
+            self.global_model = global_model
+        self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)  # ~ stature from legs
+
+    # -- the local models ------------------------------------------------------------------
+
+    def _region(self, cache: FrameDistanceCache, t: int, prediction) -> np.ndarray:
+        d = cache.query(t, prediction, alpha=self.settings.alpha)
+        return nearest(d, self.settings.region_size)
+
+    def _fit_dynamics(self, rows: np.ndarray) -> ARModel:
+        if self.settings.dynamics == "global":
+            return self.global_model
+        return fit_ar2(region_clips(self._db_angles, self._starts, self._lens, rows))
+
+    def _proposal_cov(self, model: ARModel | None) -> np.ndarray:
+        s = self.settings
+        std = np.empty(N_DOF)
+        if model is not None:
+            std[:N_JOINT_ANGLES] = np.sqrt(np.diag(model.noise.cov)) * s.proposal_inflation
+        else:
+            std[:N_JOINT_ANGLES] = 4.0
+        std[:N_JOINT_ANGLES] = np.maximum(std[:N_JOINT_ANGLES], s.min_angle_std)
+        std[N_JOINT_ANGLES:N_BONES] = s.virtual_std
+        std[N_BONES:] = s.root_std_frac * self._height
+        cov = np.diag(std ** 2)
+        if model is not None:
+            # Keep the dynamics' correlations among the joint angles.
+            q = model.noise.cov
+            d = np.sqrt(np.diag(q))
+            corr = q / np.outer(d, d)
+            cov[:N_JOINT_ANGLES, :N_JOINT_ANGLES] = corr * np.outer(std[:N_JOINT_ANGLES], std[:N_JOINT_ANGLES])
+        return cov
+
+    def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
+                rng: np.random.Generator):
+        s = self.settings
+        if s.method == "apf":
+            r = annealed_search(objective, x0, self._proposal_cov(model), rng,
+                                n_particles=s.particles, n_layers=s.layers,
+                                ess_fraction=s.ess_fraction, extra=x0[None])
+            return r.state, r.energy, r.std
+        step = np.sqrt(np.diag(self._proposal_cov(model)))
+        r = optimize_map(objective, x0, step, max_evals=s.max_evals)
+        return r.state, r.energy, np.full(N_DOF, np.nan)
+
+    # -- the frame loop --------------------------------------------------------------------
+
+    def track(self, masks: Iterable[np.ndarray], init_states: Sequence[np.ndarray],
+              progress: Callable[[int], None] | None = None) -> TrackResult:
+        """Track a sequence of binary silhouettes, starting from the poses of its first two frames.
+
+        Parameters
+        ----------
+        masks : iterable of (H, W) arrays
+            Frames' silhouettes (non-zero = person); streamed, not all held.
+        init_states : (2, 16) array_like
+            States [x, v, p] of frames 0 and 1 (e.g. from ``truth.csv``), in frame pixels.
+        progress : callable, optional
+            Called with the index of each finished frame.
+        """
+        init = np.asarray(init_states, float)
+        if init.shape != (2, N_DOF) or not np.isfinite(init).all():
+            raise PftrackError("tracking starts from the finite 16-DOF states of the first two frames")
+        s = self.settings
+        rng = np.random.default_rng(self.seed)
+        cache = FrameDistanceCache(self.index)
+        states, spreads, energies, status, seconds = [], [], [], [], []
+        prev_mask_com = None
+        model_next: ARModel | None = None
+        prediction = None
+        ok_energies: list[float] = []
+        for t, mask in enumerate(masks):
+            t0 = time.perf_counter()
+            mask = np.asarray(mask)
+            com = center_of_mass(mask)
+            if com is None:
+                states.append(np.full(N_DOF, np.nan)); spreads.append(np.full(N_DOF, np.nan))
+                energies.append(np.nan); status.append("no_silhouette")
+                seconds.append(time.perf_counter() - t0)
+                if progress:
+                    progress(t)
+                continue
+            cache.set_feature(t, silhouette_feature(mask))
+            last = [k for k in range(len(states)) if np.isfinite(states[k]).all()]
+            if t < 2:
+                x = init[t].copy()
+                e_lik = float(np.asarray(self.scorer_factory(mask, self.body)(x[None]))[0])
+                states.append(x); spreads.append(np.zeros(N_DOF)); energies.append(np.nan)
+                status.append("ok")
+                rows = self._region(cache, t, x[:N_BONES])
+                model_next = self._fit_dynamics(rows) if t == 1 else None
+                cache.set_pose(t, x[:N_BONES])
+                ok_energies.append(e_lik)
+            else:
+                x1, x2 = states[last[-1]], states[last[-2]]
+                prediction = (model_next.predict(x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES])
+                              if model_next is not None else x1[:N_JOINT_ANGLES])
+                query = np.concatenate([prediction, x1[N_JOINT_ANGLES:N_BONES]])
+                rows = self._region(cache, t, query)                                      # Step 1
+                prior = fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES])          # Step 2
+                model_t, model_next = model_next, self._fit_dynamics(rows)                # Step 3
+                x0 = np.empty(N_DOF)                                                      # Step 4
+                x0[:N_JOINT_ANGLES] = prediction
+                x0[N_JOINT_ANGLES:N_BONES] = x1[N_JOINT_ANGLES:N_BONES]
+                x0[N_BONES:] = x1[N_BONES:] + (com - prev_mask_com if prev_mask_com is not None else 0.0)
+                lik = self.scorer_factory(mask, self.body)
+                obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights)
+                x, e, spread = self._search(obj, x0, model_t, rng)
+                st = "ok"
+                level = np.median(ok_energies[-s.lost_window:]) if ok_energies else np.inf
+                e_lik = float(obj.terms(x[None])[0][0])
+                if len(ok_energies) >= 3 and e_lik > s.lost_factor * max(level, 1e-6):
+                    st = "lost"
+                    x_re, e_re, spread_re = self._reinit(cache, t, x1, x0, lik, rng)
+                    if e_re < e:
+                        x, e, spread, st = x_re, e_re, spread_re, "reinit"
+                        e_lik = float(np.asarray(lik(x[None]))[0])
+                        model_next = self._fit_dynamics(nearest(
+                            cache.query(t, x[:N_BONES], alpha=s.alpha), s.region_size))
+                if st != "lost":
+                    ok_energies.append(e_lik)
+                states.append(x); spreads.append(spread); energies.append(e); status.append(st)
+                cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
+            prev_mask_com = com
+            seconds.append(time.perf_counter() - t0)
+            if progress:
+                progress(t)
+        if not states:
+            raise PftrackError("no frames to track")
+        S = np.array(states)
+        joints = np.full((len(S), 15, 2), np.nan)
+        good = np.isfinite(S).all(axis=1)
+        if good.any():
+            joints[good] = self.body.joints(S[good])
+        return TrackResult(S, np.array(spreads), np.array(energies), status, np.array(seconds),
+                           joints, settings=asdict(s) | {"seed": self.seed})
+
+    def _reinit(self, cache, t, x1, x0, lik, rng):
+        """Re-initialise from the best silhouette-chunk match, searching with the static prior only."""
+        s = self.settings
+        rows = nearest(cache.query(t, None), s.region_size)
+        prior = fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES])
+        start = x0.copy()
+        start[:N_BONES] = self._db_angles[rows[0], :N_BONES]
+        obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights)
+        return self._search(obj, start, None, rng)
