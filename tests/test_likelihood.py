@@ -239,6 +239,49 @@ def test_one_and_two_threads_bit_identical(scene):
     assert np.array_equal(lik.score(polys[::-1])[::-1], one)  # particles are independent
 
 
+def _box(x0, y0, x1, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def test_energy_exact_for_models_at_the_borders_and_in_pieces(scene):
+    # The kernel sweeps pass 1 over the model's bounding box only and extends
+    # it above and below by closed forms; columns outside the box are never
+    # written. Models clipped at each border, split into parts with empty rows
+    # and columns between them, single pixels and thin slivers exercise the
+    # edges of that box; each must match SciPy's EDT and a NumPy mean.
+    obs, _, _, lik = scene
+    h, w = SHAPE
+    rng = np.random.default_rng(8)
+    models = [
+        [_box(-9.5, -9.5, 5.5, 20.5)],                       # top-left corner, clipped
+        [_box(w - 4.5, h - 30.5, w + 9.5, h + 9.5)],         # bottom-right corner, clipped
+        [_box(-3.5, 50.5, w + 3.5, 52.5)],                   # a full-width band
+        [_box(30.5, -5.5, 31.5, h + 5.5)],                   # a one-column full-height line
+        [_box(10.5, 10.5, 11.5, 11.5), _box(60.5, 100.5, 61.5, 101.5)],  # two single pixels
+        [_box(5.5, 20.5, 12.5, 40.5), _box(40.5, 70.5, 50.5, 90.5)],     # gap rows and columns
+        [_box(20.5, 20.5, 21.5, 21.5)],                      # one pixel
+    ]
+    for _ in range(10):
+        c = rng.uniform([-10, -10], [w + 10, h + 10], (3, 2))
+        models.append([_box(x - 6, y - 9, x + 6, y + 9) for x, y in c])
+    for parts in models:
+        polys = np.stack(parts)[None]
+        got = lik.score(polys)[0]
+        want = reference_energy(obs, polys[0], raster="pftrack")
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12), parts
+
+
+def test_scratch_left_clean_between_calls(scene):
+    # The per-thread scratch carries invariants from row to row and call to
+    # call (a marker row and a pruned-column row restored after each use):
+    # scoring after other work must give bit-identical results.
+    obs, _, polys, lik = scene
+    fresh = SilhouetteLikelihood(obs).score(polys[:16])
+    lik.score(polys[::-1])
+    lik.score(np.stack([polys[0] + 300.0, polys[1]]))  # an invalid pose in between
+    assert np.array_equal(lik.score(polys[:16]), fresh)
+
+
 def test_invalid_poses_get_the_large_finite_energy(scene):
     _, ref, polys, lik = scene
     big = invalid_energy(SHAPE)

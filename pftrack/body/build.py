@@ -344,13 +344,17 @@ def _largest_area(mask: np.ndarray) -> float:
 
 
 def hidden_limbs(part_masks: dict, ratio: float = HIDDEN_RATIO) -> dict:
-    """Hidden limb -> visible partner, for limbs whose largest region is under ``ratio`` of the partner's."""
+    """Hidden limb -> visible partner, for limbs whose visible region is under ``ratio`` of the partner's.
+
+    A limb's visible region is its largest connected region outside the torso
+    part: the strip an arm claims over the trunk says nothing about its shape.
+    """
     out = {}
+    visible = {p: _largest_area(part_masks[p] & ~part_masks["torso"]) for pair in _LIMB_PAIRS for p in pair}
     for a, b in _LIMB_PAIRS:
-        sa, sb = _largest_area(part_masks[a]), _largest_area(part_masks[b])
-        if sa < ratio * sb:
+        if visible[a] < ratio * visible[b]:
             out[a] = b
-        elif sb < ratio * sa:
+        elif visible[b] < ratio * visible[a]:
             out[b] = a
     return out
 

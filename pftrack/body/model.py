@@ -185,7 +185,22 @@ def model_to_dict(model: BodyModel) -> dict:
 
 def save_model(model: BodyModel, path: str | Path) -> None:
     """Write a body model as JSON, atomically."""
-    write_text_atomic(path, json.dumps(model_to_dict(model), indent=1) + "\n")
+    write_text_atomic(path, format_model_json(model))
+
+
+def format_model_json(model: BodyModel) -> str:
+    """The model's JSON text: one top-level field per line, one line per part or bone (diffable, compact)."""
+    def dump(v):
+        return json.dumps(v, separators=(",", ":"))
+
+    lines = []
+    for key, value in model_to_dict(model).items():
+        if key in ("parts", "trapezoids"):
+            inner = ",\n".join(f"  {dump(k)}: {dump(v)}" for k, v in value.items())
+            lines.append(f" {dump(key)}: {{\n{inner}\n }}")
+        else:
+            lines.append(f" {dump(key)}: {dump(value)}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def load_model(path: str | Path) -> BodyModel:

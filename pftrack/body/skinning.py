@@ -107,8 +107,8 @@ def pose_deformable(model, states) -> np.ndarray:
     o = joints[:, BONE_PARENT[b]]                              # (P, 5, 2, 2): part, bone, xy
     E, N = e[:, b], n[:, b]
     w = np.stack([1.0 - model.weights, model.weights], axis=-1)  # (5, K, 2)
-    wa = w * model.local[..., 0]
-    wp = w * model.local[..., 1]
-    # v = sum_j w_j (o_j + a_j e_j + p_j n_j), summed over the part's two bones j.
-    return (np.einsum("qkj,Pqjc->Pqkc", w, o) + np.einsum("qkj,Pqjc->Pqkc", wa, E)
-            + np.einsum("qkj,Pqjc->Pqkc", wp, N))
+    # v = sum_j w_j (o_j + a_j e_j + p_j n_j) over the part's two bones j: one batched
+    # matmul of the per-vertex coefficients (5, K, 6) with the per-pose frames (P, 5, 6, 2).
+    coef = np.concatenate([w, w * model.local[..., 0], w * model.local[..., 1]], axis=-1)
+    frames = np.concatenate([o, E, N], axis=-2)
+    return coef[None] @ frames

@@ -21,6 +21,14 @@ Two prunings keep pass 2 short without changing its result:
   beats ``(p-q)^2 + g_q^2`` when ``g <= g_q``), and pixel q itself is covered by
   taking ``min(envelope(p), g(p)^2)``, ``g(p)^2`` being an upper bound that is
   exact whenever parabola p is the nearest. Silhouette rows are mostly runs.
+  Only the pruned columns need that ``min`` (for every other column the
+  envelope is already <= ``g(p)^2``), so their ``g^2`` goes to a row buffer
+  that is ``BIG`` elsewhere.
+
+Pass 1 only sweeps the bounding box of the silhouette (rows above and below it
+have closed forms); pass 2 evaluates each row's envelope without a
+data-dependent branch: each parabola's first pixel ``floor(z_k) + 1`` is marked
+and a running maximum gives every pixel its parabola.
 """
 
 from __future__ import annotations
@@ -29,6 +37,10 @@ import math
 
 import numba
 import numpy as np
+
+#: "No pruned column here" in ``pg`` (see ``_row_owner``): above every squared
+#: distance a grid can hold.
+BIG = np.int64(1) << 62
 
 
 @numba.njit(cache=True, nogil=True)
@@ -99,25 +111,18 @@ def _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr):
     ``ncols >= 1``. Columns ``c0`` and ``c1`` are never pruned: their outer
     neighbour has no silhouette pixel (or is off the grid).
     """
-    # Split the columns into kept and pruned without branches (the test is
-    # data dependent and would mispredict); the kept ones go to the front of
-    # ``pr`` temporarily... no: kept into ``v`` is overwritten, so use two
-    # compactions into the two ends of ``pr``.
-    W = grow.shape[0]
-    nk = 0
+    k = -1
     npr = 0
     for i in range(ncols):
         q = cols[i]
-        gq = grow[q]
-        keep = (q == c0) | (q == c1) | (gq < grow[q - 1]) | (gq < grow[q + 1])
-        pr[nk] = q
-        pr[W - 1 - npr] = q
-        nk += keep
-        npr += 1 - keep
-    k = -1
-    for i in range(nk):
-        q = pr[i]
         gq = np.int64(grow[q])
+        # A data-dependent branch, but a well predicted one: pruned columns come
+        # in runs (the interior of a run of silhouette pixels). A branch-free
+        # split into two lists measured slower.
+        if c0 < q < c1 and gq >= grow[q - 1] and gq >= grow[q + 1]:
+            pr[npr] = q  # never strictly nearest except to pixel q itself (module docstring)
+            npr += 1
+            continue
         hq = gq * gq + q * q
         num = np.int64(0)
         den = np.int64(1)
@@ -139,21 +144,20 @@ def _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr):
 
 
 @numba.njit(cache=True, nogil=True)
-def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk):
-    """Squared distances of one row into ``d2`` (W,) from its envelope.
+def _row_owner(grow, n, v, zn, zd, pr, npr, mark, hk, pg):
+    """Prepare the evaluation of one row's envelope (see ``_row_sq``).
 
     Parabola ``k`` is the nearest for the pixels ``p`` with
     ``z_k < p <= z_(k+1)`` (the breakpoints strictly increase), i.e. from
     ``s_k = floor(z_k) + 1``. ``floor(num / den)`` is exact in floating point:
     for a non-integer quotient the distance to the next integer is >= 1/den,
     more than the rounding error ``|num / den| * 2**-53`` while ``|num| < 2**53``.
-    ``mark[s_k] = k`` and a running maximum give each pixel its parabola
-    without a data-dependent branch. Pruned columns (the last ``npr`` entries
-    of ``pr``) then take ``min(envelope, g^2)`` (module docstring).
+    Sets ``mark[s_k] = k`` (``mark`` (W + 1,) all 0 on entry), so that a
+    running maximum of ``mark`` gives each pixel its parabola without a data
+    dependent branch, ``hk[k] = g(v[k])^2``, and ``pg[q] = g(q)^2`` for the
+    pruned columns (``pg`` all ``BIG`` on entry). ``_row_done`` restores both.
     """
-    W = d2.shape[0]
-    for p in range(W + 1):
-        mark[p] = 0
+    W = mark.shape[0] - 1
     for k in range(n):
         r = v[k]
         gr = np.int64(grow[r])
@@ -162,19 +166,44 @@ def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk):
         f = math.floor(np.float64(zn[k]) / np.float64(zd[k])) + 1.0
         s = int(min(max(f, 0.0), np.float64(W)))
         mark[s] = k
+    for i in range(npr):
+        q = pr[i]
+        gq = np.int64(grow[q])
+        pg[q] = gq * gq
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_done(n, v, zn, zd, pr, npr, mark, pg):
+    """Undo ``_row_owner``'s writes to ``mark`` and ``pg`` (cheaper than clearing them)."""
+    W = mark.shape[0] - 1
+    for k in range(1, n):
+        f = math.floor(np.float64(zn[k]) / np.float64(zd[k])) + 1.0
+        s = int(min(max(f, 0.0), np.float64(W)))
+        mark[s] = 0
+    for i in range(npr):
+        pg[pr[i]] = BIG
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg):
+    """Squared distances of one row into ``d2`` (W,) from its envelope.
+
+    ``d2[p] = min((p - v[o])^2 + g(v[o])^2, pg[p])`` with ``o`` the running
+    maximum of ``mark``: the envelope's value, or a pruned column's own
+    ``g^2`` (module docstring).
+    """
+    W = d2.shape[0]
+    _row_owner(grow, n, v, zn, zd, pr, npr, mark, hk, pg)
     o = 0
     for p in range(W):
         o = max(o, mark[p])
         d = p - v[o]
-        d2[p] = d * d + hk[o]
-    for i in range(W - npr, W):
-        q = pr[i]
-        gq = np.int64(grow[q])
-        d2[q] = min(d2[q], gq * gq)
+        d2[p] = min(d * d + hk[o], pg[p])
+    _row_done(n, v, zn, zd, pr, npr, mark, pg)
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, out):
+def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
     ``out`` (H, W) float64; all ``inf`` when the mask is empty.
@@ -187,6 +216,6 @@ def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, out):
     for y in range(H):
         grow = g[y]
         n, npr = _envelope(grow, cols, ncols, 0, W - 1, v, zn, zd, pr)
-        _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk)
+        _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg)
         for p in range(W):
             out[y, p] = math.sqrt(d2[p])

@@ -12,12 +12,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._edt import _column_pass, _envelope, _row_sq
+from ._edt import _column_pass, _envelope, _row_done, _row_owner
 from ._raster import _rasterize_union, _vertices_ok
 
 
 @numba.njit(cache=True, nogil=True)
-def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, d2, mark, hk):
+def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, mark, hk, pg):
     """Energy of one pose (M, K, 2) against the observed DT ``ci`` (H, W).
 
     ``sqrt_tab[d2] = sqrt(d2)`` for every squared distance the region can hold
@@ -35,17 +35,21 @@ def _energy_one(polys, ci, sqrt_tab, limit, invalid, mask, g, cnt, xs, ws, cols,
     for y in range(H):
         grow = g[y]
         n, npr = _envelope(grow, cols, ncols, c0, c1, v, zn, zd, pr)
-        _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk)
+        _row_owner(grow, n, v, zn, zd, pr, npr, mark, hk, pg)
         cirow = ci[y]
+        o = 0
         for p in range(W):
-            e = sqrt_tab[d2[p]] - cirow[p]
+            o = max(o, mark[p])
+            d = p - v[o]
+            e = sqrt_tab[min(d * d + hk[o], pg[p])] - cirow[p]
             acc += e * e
+        _row_done(n, v, zn, zd, pr, npr, mark, pg)
     return acc / (H * W)
 
 
 @numba.njit(parallel=True, cache=True)
 def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss, colss, vs, zns, zds,
-                  prs, d2s, marks, hks, out):
+                  prs, marks, hks, pgs, out):
     """Energies of P poses ``polys`` (P, M, K, 2) into ``out`` (P,).
 
     Scratch arrays have a leading thread axis (>= the number of threads) and
@@ -57,5 +61,5 @@ def _score_kernel(polys, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss
     for i in numba.prange(polys.shape[0]):
         t = numba.get_thread_id()
         out[i] = _energy_one(polys[i], ci, sqrt_tab, limit, invalid, masks[t, :H], gs[t, :H], cnts[t],
-                             xss[t], wss[t], colss[t], vs[t], zns[t], zds[t], prs[t], d2s[t, :W],
-                             marks[t], hks[t])
+                             xss[t], wss[t], colss[t], vs[t], zns[t], zds[t], prs[t], marks[t, :W + 1],
+                             hks[t], pgs[t])

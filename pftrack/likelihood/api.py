@@ -6,6 +6,7 @@ import numba
 import numpy as np
 
 from ..errors import PftrackError
+from ._edt import BIG as _BIG
 from ._edt import _edt_kernel
 from ._energy import _score_kernel
 from ._raster import _rasterize_union
@@ -84,6 +85,7 @@ class _Scratch:
         self.d2 = np.zeros((n, wp), np.int64)
         self.mark = np.zeros((n, wp), np.int64)
         self.hk = np.zeros((n, wp), np.int64)
+        self.pg = np.full((n, wp), _BIG, np.int64)  # kept all-BIG between rows by the kernels
 
 
 def rasterize(polys, shape) -> np.ndarray:
@@ -136,7 +138,8 @@ def distance_transform(mask) -> np.ndarray:
     h, w = m.shape
     out = np.empty((h, w), np.float64)
     s = _Scratch(1, (h, w), 3)
-    _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], s.pr[0], s.d2[0, :w], s.mark[0], s.hk[0], out)
+    _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], s.pr[0], s.d2[0, :w], s.mark[0, :w + 1], s.hk[0], s.pg[0],
+                out)
     return out
 
 
@@ -213,8 +216,8 @@ class SilhouetteLikelihood:
             return out
         s = self._buffers(a.shape[2])
         _score_kernel(a, self.observed_dt, self._sqrt_tab, COORD_LIMIT, self.invalid_energy, s.mask, s.g,
-                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.d2,
-                      s.mark, s.hk, out)
+                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.mark,
+                      s.hk, s.pg, out)
         return out
 
     def score_one(self, polys) -> float:
