@@ -27,7 +27,7 @@ from pftrack.body.build import read_mask_png
 from pftrack.errors import PftrackError
 from pftrack.likelihood import rasterize
 from pftrack.outputs import write_render
-from pftrack.pose import BONE_CHILD, BONE_PARENT, PARTS, pack_state
+from pftrack.pose import BONE_CHILD, BONE_PARENT, pack_state
 from pftrack.posesio import read_poses_csv
 from pftrack.render.renderer import render_sequence
 from pftrack.render.shapes import get_shape
