@@ -200,10 +200,30 @@ def build_from_render(render_dir: str | Path, frame: int = 0, kind: str = "defor
     for p, m in masks.items():
         if not m.any():
             raise PftrackError(f"{d / 'parts' / p / name} is empty: part {p} is not in frame {frame}")
+    source = {"type": "render", "path": str(d), "frame": int(frame)}
+    return build_from_part_masks(masks, joints, kind, K, band, source)
+
+
+def build_from_part_masks(part_masks: dict, joints, kind: str = "deformable", K: int = DEFAULT_K,
+                          band: float = DEFAULT_BAND, source: dict | None = None) -> BodyModel:
+    """Build a body model from the five part masks of one frame and its 15 true joints.
+
+    Parameters
+    ----------
+    part_masks : dict
+        Part name (``pftrack.pose.PARTS``) -> (H, W) mask (the renderer's ``part_masks``
+        of one frame: each part's full, unoccluded extent).
+    joints : (15, 2) array
+        True joint positions in the masks' pixels.
+    """
+    masks = {p: np.asarray(part_masks[p]) > 0 for p in PARTS}
+    for p, m in masks.items():
+        if not m.any():
+            raise PftrackError(f"part mask {p} is empty")
+    joints = _check_joints(np.asarray(joints, float), "joints")
     union = np.logical_or.reduce(list(masks.values()))
     contours = {p: largest_contour(m, f"part mask {p}") for p, m in masks.items()}
-    source = {"type": "render", "path": str(d), "frame": int(frame)}
-    return build_model(kind, contours, joints, _height(union), K, band, source)
+    return build_model(kind, contours, joints, _height(union), K, band, source or {"type": "part_masks"})
 
 
 # -- from a real annotated frame -------------------------------------------------------------

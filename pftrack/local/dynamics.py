@@ -154,7 +154,8 @@ def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarr
     return clips
 
 
-def fit_global_ar2(db, lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS) -> ARModel:
+def fit_global_ar2(db, lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,
+                   noise_min_std: float = DEFAULT_NOISE_MIN_STD) -> ARModel:
     """The global AR(2) baseline (GD): one model from every sequence of the training database."""
     clips = [db.angles[s.start:s.start + s.n_frames, :10] for s in db.sequences if s.n_frames >= 3]
-    return fit_ar2(clips, lambdas=lambdas, folds=folds)
+    return fit_ar2(clips, lambdas=lambdas, folds=folds, noise_min_std=noise_min_std)

@@ -53,12 +53,16 @@ class TrackerSettings:
     particles: int = DEFAULT_PARTICLES
     layers: int = DEFAULT_LAYERS
     ess_fraction: float = DEFAULT_ESS_FRACTION
+    prior_min_std: float = 3.0        # degrees added in quadrature to the static prior
+    dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
+    distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
     min_angle_std: float = 1.5        # degrees, floor of the proposal's joint-angle std
     virtual_std: float = 2.0          # degrees, proposal std of the virtual angles
     root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
     max_evals: int = DEFAULT_MAX_EVALS
-    lost_factor: float = 3.0          # energy above lost_factor x running median -> lost
+    lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
+    lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
 
     def __post_init__(self):
@@ -145,8 +149,12 @@ class Tracker:
         self._starts = np.array([s.start for s in db.sequences], np.int64)[db.seq]
         self._lens = np.array([s.n_frames for s in db.sequences], np.int64)[db.seq]
         self._db_angles = db.angles.astype(np.float64)
+        motion_id = {m: i for i, m in enumerate(db.motions)}
+        seq_motion = np.array([motion_id[q.motion] for q in db.sequences], np.int64)
+        self._pose_key = seq_motion[db.seq] * (int(db.frame.max()) + 1) + db.frame
+        self._copies = max(1, int(np.bincount(seq_motion).max()))
         if self.settings.dynamics == "global":
-            self.global_model = global_model or fit_global_ar2(db)
+            self.global_model = global_model or fit_global_ar2(db, noise_min_std=self.settings.dynamics_min_std)
         else:
             self.global_model = global_model
         self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)  # ~ stature from legs
@@ -155,12 +163,26 @@ class Tracker:
 
     def _region(self, cache: FrameDistanceCache, t: int, prediction) -> np.ndarray:
         d = cache.query(t, prediction, alpha=self.settings.alpha)
-        return nearest(d, self.settings.region_size)
+        return self._nearest(d)
+
+    def _nearest(self, d: np.ndarray) -> np.ndarray:
+        n = self.settings.region_size
+        if not self.settings.distinct_region:
+            return nearest(d, n)
+        # The body shapes of one motion frame share its angles: take the best of each,
+        # so the region holds n distinct poses rather than a few poses n/15 times over.
+        cand = nearest(d, n * self._copies)
+        _, first = np.unique(self._pose_key[cand], return_index=True)
+        return cand[np.sort(first)][:n]
+
+    def _prior(self, rows: np.ndarray):
+        return fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES], min_std=self.settings.prior_min_std)
 
     def _fit_dynamics(self, rows: np.ndarray) -> ARModel:
         if self.settings.dynamics == "global":
             return self.global_model
-        return fit_ar2(region_clips(self._db_angles, self._starts, self._lens, rows))
+        return fit_ar2(region_clips(self._db_angles, self._starts, self._lens, rows),
+                       noise_min_std=self.settings.dynamics_min_std)
 
     def _proposal_cov(self, model: ARModel | None) -> np.ndarray:
         s = self.settings
@@ -196,7 +218,8 @@ class Tracker:
     # -- the frame loop --------------------------------------------------------------------
 
     def track(self, masks: Iterable[np.ndarray], init_states: Sequence[np.ndarray],
-              progress: Callable[[int], None] | None = None) -> TrackResult:
+              progress: Callable[[int], None] | None = None,
+              inspect: Callable | None = None) -> TrackResult:
         """Track a sequence of binary silhouettes, starting from the poses of its first two frames.
 
         Parameters
@@ -207,6 +230,9 @@ class Tracker:
             States [x, v, p] of frames 0 and 1 (e.g. from ``truth.csv``), in frame pixels.
         progress : callable, optional
             Called with the index of each finished frame.
+        inspect : callable, optional
+            Called as ``inspect(t, objective, x0, estimate)`` after each searched frame
+            (for diagnostics and the weight tuning).
         """
         init = np.asarray(init_states, float)
         if init.shape != (2, N_DOF) or not np.isfinite(init).all():
@@ -247,7 +273,7 @@ class Tracker:
                               if model_next is not None else x1[:N_JOINT_ANGLES])
                 query = np.concatenate([prediction, x1[N_JOINT_ANGLES:N_BONES]])
                 rows = self._region(cache, t, query)                                      # Step 1
-                prior = fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES])          # Step 2
+                prior = self._prior(rows)                                                 # Step 2
                 model_t, model_next = model_next, self._fit_dynamics(rows)                # Step 3
                 x0 = np.empty(N_DOF)                                                      # Step 4
                 x0[:N_JOINT_ANGLES] = prediction
@@ -256,17 +282,18 @@ class Tracker:
                 lik = self.scorer_factory(mask, self.body)
                 obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights)
                 x, e, spread = self._search(obj, x0, model_t, rng)
+                if inspect is not None:
+                    inspect(t, obj, x0, x)
                 st = "ok"
                 level = np.median(ok_energies[-s.lost_window:]) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
-                if len(ok_energies) >= 3 and e_lik > s.lost_factor * max(level, 1e-6):
+                if len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min):
                     st = "lost"
                     x_re, e_re, spread_re = self._reinit(cache, t, x1, x0, lik, rng)
                     if e_re < e:
                         x, e, spread, st = x_re, e_re, spread_re, "reinit"
                         e_lik = float(np.asarray(lik(x[None]))[0])
-                        model_next = self._fit_dynamics(nearest(
-                            cache.query(t, x[:N_BONES], alpha=s.alpha), s.region_size))
+                        model_next = self._fit_dynamics(self._region(cache, t, x[:N_BONES]))
                 if st != "lost":
                     ok_energies.append(e_lik)
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
@@ -288,8 +315,8 @@ class Tracker:
     def _reinit(self, cache, t, x1, x0, lik, rng):
         """Re-initialise from the best silhouette-chunk match, searching with the static prior only."""
         s = self.settings
-        rows = nearest(cache.query(t, None), s.region_size)
-        prior = fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES])
+        rows = self._nearest(cache.query(t, None))
+        prior = self._prior(rows)
         start = x0.copy()
         start[:N_BONES] = self._db_angles[rows[0], :N_BONES]
         obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights)

@@ -1,0 +1,1 @@
+"""Evaluation: rendered validation sequences, error metrics, the experiment protocol, statistics."""
