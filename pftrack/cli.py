@@ -184,6 +184,63 @@ def cmd_bench_likelihood(args) -> int:
     return 0
 
 
+# -- track -----------------------------------------------------------------------------------
+
+def _progress_printer(args):
+    """A one-line progress counter on stderr, only when stderr is a terminal and not --quiet."""
+    if getattr(args, "quiet", False) or not sys.stderr.isatty():
+        return None
+
+    def show(done, total):
+        print(f"\rtracking frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr,
+              flush=True)
+    return show
+
+
+def cmd_track(args) -> int:
+    from .api import track_folder
+    from .track.tracker import TrackerSettings
+
+    kw = {"method": args.method, "dynamics": args.dynamics}
+    if args.particles is not None:
+        kw["particles"] = args.particles
+    if args.layers is not None:
+        kw["layers"] = args.layers
+    run = track_folder(args.frames_dir, args.db, args.body, args.out, args.init,
+                       settings=TrackerSettings(**kw), seed=args.seed, model_kind=args.model,
+                       fps=args.fps, progress=_progress_printer(args), warn=lambda m: _say(args, m),
+                       argv=sys.argv[1:])
+    st = ", ".join(f"{k} {v}" for k, v in run["frames_per_status"].items() if v)
+    _say(args, f"wrote {Path(args.out) / 'poses.csv'} and run.json: {run['inputs']['frames']} frames "
+               f"({st}), {run['seconds']['per_frame_mean']:.3f} s per frame ({args.method}, "
+               f"{args.dynamics} dynamics, seed {args.seed})")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from .api import evaluate_files
+
+    r = evaluate_files(args.pred, args.truth)
+    if args.json:
+        print(json.dumps(r, indent=2))
+        return 0
+
+    def deg(v):
+        return "n/a" if v is None else f"{v:.2f} deg"
+
+    n0 = r["init_frames"]
+    print(f"frames: {r['frames']} ({r['frames_evaluated']} with both poses known)")
+    print(f"joint angle error: {deg(r['joint_angle_error_deg'])} "
+          f"({deg(r['joint_angle_error_after_init_deg'])} after the {n0} initial frames)")
+    print(f"virtual angle error: {deg(r['virtual_angle_error_deg'])} "
+          f"({deg(r['virtual_angle_error_after_init_deg'])} after the {n0} initial frames)")
+    rule = r["failure_rule"]
+    print(f"frames until failure: {r['frames_until_failure']} of {r['frames']} "
+          f"(failure: joint error above {rule['threshold_deg']:g} deg for {rule['run']} frames)")
+    print("frames per status: " + ", ".join(f"{k} {v}" for k, v in r["frames_per_status"].items()))
+    return 0
+
+
 # -- parser ------------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -282,6 +339,38 @@ def build_parser() -> argparse.ArgumentParser:
                     help="timed runs per variant (default 5)")
     bl.add_argument("--json", action="store_true", help="print the result as JSON instead of the report")
     bl.set_defaults(func=cmd_bench_likelihood)
+
+    t = sub.add_parser("track", parents=[common], help="track the 2D pose in a folder of silhouette masks",
+                       description="Track the 2D pose in a folder of binary silhouette masks "
+                                   "(PNG/JPEG/BMP/TIFF, natural sort order: frame10 after frame9); "
+                                   "writes OUT_DIR/poses.csv and OUT_DIR/run.json.")
+    t.add_argument("frames_dir", metavar="FRAMES_DIR", help="folder of mask images, one per frame")
+    t.add_argument("--db", required=True, metavar="DB.npz", help="motion database (`pftrack db build`)")
+    t.add_argument("--body", required=True, metavar="BODY.json",
+                   help="body model in the frames' pixel scale (`pftrack body build`)")
+    t.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder")
+    t.add_argument("--init", metavar="TRUTH.csv",
+                   help="poses.csv whose frames 0 and 1 give the initial poses (required for now)")
+    t.add_argument("--method", choices=("apf", "optimizer"), default="apf",
+                   help="MAP search: annealed particle search or Powell optimizer (default apf)")
+    t.add_argument("--dynamics", choices=("local", "global"), default="local",
+                   help="local AR(2) per frame or one global AR(2) (default local)")
+    t.add_argument("--model", choices=("deformable", "cardboard"),
+                   help="body model kind; must match BODY.json (default: the file's kind)")
+    t.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
+    t.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
+    t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    t.add_argument("--fps", type=_positive_float, metavar="F",
+                   help="frame rate for time_s (default: the database's)")
+    t.set_defaults(func=cmd_track)
+
+    ev = sub.add_parser("evaluate", parents=[common], help="errors of a track against the true poses",
+                        description="Joint and virtual angle errors (DESIGN.md), frames until failure and "
+                                    "frames per status of a poses.csv track against the truth.")
+    ev.add_argument("--pred", required=True, metavar="POSES.csv", help="the track (`pftrack track`)")
+    ev.add_argument("--truth", required=True, metavar="TRUTH.csv", help="the true poses of the same frames")
+    ev.add_argument("--json", action="store_true", help="print JSON, with the per-frame errors")
+    ev.set_defaults(func=cmd_evaluate)
     return p
 
 

@@ -103,14 +103,22 @@ def read_poses_csv(path: str | Path) -> PoseTable:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ParseError(path, "file not found") from None
-    except UnicodeDecodeError as e:
-        raise ParseError(path, f"not UTF-8 text ({e.reason})") from None
     except OSError as e:
         raise ParseError(path, f"cannot read: {e.strerror}") from None
-    rows = list(csv.reader(io.StringIO(text)))
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ParseError(path, f"not UTF-8 text ({e.reason})", line=line) from None
+    # Universal newlines, as text mode reads them (CRLF and lone CR files).
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    try:
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:  # e.g. an unterminated quote running past the field size limit
+        raise ParseError(path, f"not a readable CSV file ({e})", line=text.count("\n") + 1) from None
     if not rows:
         raise ParseError(path, "empty file, expected a poses.csv header", line=1)
     header = [h.strip() for h in rows[0]]

@@ -32,6 +32,7 @@ from ..pose import BONES, BONE_INDEX, N_BONES, N_JOINT_ANGLES, PARTS
 FORMAT = "pftrack-body-model"
 VERSION = 1
 KINDS = ("deformable", "cardboard")
+MAX_K = 10_000  # vertices per contour; far above any model, it bounds what a corrupt file can allocate
 
 #: The three joints of each part's chain (first, middle, last) and its two bones.
 PART_CHAINS: dict[str, tuple[str, str, str]] = {
@@ -234,7 +235,7 @@ def _array(path, d: dict, key: str, shape: tuple, what: str) -> np.ndarray:
         raise ParseError(path, f"{what}: missing field {key!r}")
     try:
         a = np.asarray(d[key], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParseError(path, f"{what}.{key}: expected an array of numbers of shape {shape}") from None
     if a.shape != shape:
         raise ParseError(path, f"{what}.{key}: expected shape {shape}, got {a.shape}")
@@ -257,10 +258,11 @@ def model_from_dict(d, path: str | Path = "<body model>") -> BodyModel:
     if kind not in KINDS:
         raise ParseError(path, f"field 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
     k = d.get("K")
-    if not isinstance(k, int) or isinstance(k, bool) or k < 3:
-        raise ParseError(path, f"field 'K' must be an integer >= 3, got {k!r}")
+    if not isinstance(k, int) or isinstance(k, bool) or not 3 <= k <= MAX_K:
+        raise ParseError(path, f"field 'K' must be an integer in [3, {MAX_K}], got {k!r}")
     h = d.get("height_px")
-    if not isinstance(h, (int, float)) or isinstance(h, bool) or not (math.isfinite(h) and h > 0):
+    # (A comparison, not math.isfinite: JSON integers may be too large for a float.)
+    if not isinstance(h, (int, float)) or isinstance(h, bool) or not 0 < h <= 1e300:
         raise ParseError(path, f"field 'height_px' must be a positive number, got {h!r}")
     if d.get("bones", list(BONES)) != list(BONES):
         raise ParseError(path, "field 'bones' must list the 14 bones in pftrack's order")

@@ -266,6 +266,9 @@ class GaitModel:
             d = json.loads(path.read_text(encoding="utf-8"))
         except OSError as e:
             raise PftrackError(f"cannot read gait model {path}: {e.strerror or e}") from e
+        except UnicodeDecodeError as e:
+            raise PftrackError(f"{path}: not a UTF-8 JSON file ({e.reason} at byte {e.start}); "
+                               "refit the gait model") from e
         except json.JSONDecodeError as e:
             raise PftrackError(f"{path}: not valid JSON ({e}); refit the gait model") from e
         return cls.from_dict(d, source=str(path))

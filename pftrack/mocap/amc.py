@@ -41,7 +41,7 @@ class AMCMotion:
 
 def _frame_number(s: str) -> int | None:
     toks = s.split()
-    if len(toks) == 1 and toks[0].lstrip("+-").isdigit():
+    if len(toks) == 1 and toks[0].lstrip("+-").isdecimal():
         return int(toks[0])
     return None
 
@@ -111,6 +111,8 @@ def read_amc(path: str | Path, skeleton: Skeleton) -> AMCMotion:
         frame_lines[-1][1] = i
     if not frames:
         raise ParseError(path, "no frames (empty motion)", line=last_line(lines))
+    if not frames[0]:
+        raise ParseError(path, f"frame {first} lists no bones", line=frame_lines[0][0])
     _check_same_bones(path, frames, frame_lines, first)
     channels = {}
     for name in frames[0]:

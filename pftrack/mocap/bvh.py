@@ -180,7 +180,7 @@ def _read_joint(tokens: _Tokens, joints: list[BVHJoint], parent: str | None, lin
             if joint.channels:
                 raise ParseError(path, f"joint {name!r} has two CHANNELS lines", line=tline)
             ntok, cline = tokens.next("channel count")
-            if not ntok.isdigit() or int(ntok) > 6:
+            if not ntok.isdecimal() or int(ntok) > 6:
                 raise ParseError(path, f"channel count must be 0..6, found {ntok!r}", line=cline)
             chans = []
             for _ in range(int(ntok)):
@@ -221,7 +221,7 @@ def _read_motion(path, lines: list[str], motion_at: int, n_channels: int) -> tup
         header[key] = (s[len(key):].strip(), i + 1)
         i += 1
     tok, fline = header["frames:"]
-    if not tok.isdigit():
+    if not tok.isdecimal():
         raise ParseError(path, f"frame count must be a non-negative integer, found {tok!r}", line=fline)
     n = int(tok)
     if n == 0:

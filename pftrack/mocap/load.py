@@ -139,6 +139,13 @@ class Trial:
         return m
 
 
+def _is_file(p: Path) -> bool:
+    try:
+        return p.is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL in it
+        return False
+
+
 _TRIAL_COLUMNS = ("amc", "asf", "trial", "subject", "fps", "frames", "motion")
 
 
@@ -174,12 +181,12 @@ def read_trials_csv(folder: str | Path) -> list[Trial]:
             raise ParseError(path, f"expected {len(header)} fields, found {len(row)}", line=lineno)
         get = {c: row[i].strip() for c, i in col.items()}
         amc = folder / get["amc"]
-        if not get["amc"] or not amc.is_file():
+        if not get["amc"] or not _is_file(amc):
             raise ParseError(path, f"motion file {get['amc']!r} not found in {folder}", line=lineno)
         asf = None
         if get["asf"]:
             asf = folder / get["asf"]
-            if not asf.is_file():
+            if not _is_file(asf):
                 raise ParseError(path, f"skeleton {get['asf']!r} not found in {folder}", line=lineno)
         elif amc.suffix.lower() == ".amc":
             raise ParseError(path, f"{get['amc']}: an AMC trial needs an asf", line=lineno)
@@ -193,7 +200,7 @@ def read_trials_csv(folder: str | Path) -> list[Trial]:
                 raise ParseError(path, f"fps {get['fps']!r} is not a positive number", line=lineno)
         frames = None
         if get.get("frames"):
-            if not get["frames"].isdigit() or int(get["frames"]) == 0:
+            if not get["frames"].isdecimal() or int(get["frames"]) == 0:
                 raise ParseError(path, f"frames {get['frames']!r} is not a positive integer", line=lineno)
             frames = int(get["frames"])
         trial = get["trial"] or amc.stem

@@ -288,6 +288,8 @@ def shape_from_json(spec: str | Path | dict) -> BodyShape:
             text = Path(spec).read_text(encoding="utf-8")
         except OSError as e:
             raise PftrackError(f"{where}: cannot read body shape spec: {e.strerror or e}") from None
+        except UnicodeDecodeError as e:
+            raise ParseError(where, f"not a UTF-8 JSON file ({e.reason} at byte {e.start})") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:

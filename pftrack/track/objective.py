@@ -11,7 +11,7 @@ from ..local.prior import GaussianPrior
 from ..pose import N_JOINT_ANGLES
 
 # Weights chosen on training data only (see docs/tracking.md for the procedure and figures).
-DEFAULT_WEIGHTS = (1.0, 1.0, 1.0)
+DEFAULT_WEIGHTS = (30.0, 1.0, 0.3)
 
 
 @dataclass

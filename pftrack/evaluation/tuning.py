@@ -1,0 +1,122 @@
+"""Choosing the tracker's defaults on training data: objective weights, region size, particle budget.
+
+``python -m pftrack.evaluation.tuning --mocap ../shared/data/cmu [--frames N] [--json OUT]``
+
+Tuning sequences are rendered from training trials with default body shapes
+(never the held-out shape), and each is tracked against the database without
+its own trial, so nothing tuned here sees the validation protocol's held-out
+motion-and-shape combination twice. Each sweep changes one setting from the
+defaults and reports the mean joint angle error (after the two given frames)
+and seconds per frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import PftrackError
+
+TUNING_SEQUENCES = (("35_01", "f_average"), ("07_05", "m_heavy"), ("35_29", "m_tall_thin"))
+
+
+def _sequences(mocap: str, frames: int, fps: float):
+    from ..mocap.load import find_trials
+    from ..render.shapes import get_shape
+    from ..sideview import to_camera
+    from .sequences import render_validation_sequence
+
+    trials = {t.trial: t for t in find_trials(mocap)}
+    out = []
+    for trial, shape in TUNING_SEQUENCES:
+        if trial not in trials:
+            continue
+        t = trials[trial]
+        cam = to_camera(t.load())
+        out.append(render_validation_sequence(cam, get_shape(shape), fps, n_frames=None)
+                   if frames <= 0 else
+                   render_validation_sequence(cam, get_shape(shape), fps,
+                                              n_frames=int(frames * t.fps / fps) + 1))
+    if not out:
+        raise PftrackError(f"none of the tuning trials {[s for s, _ in TUNING_SEQUENCES]} is in {mocap}")
+    return out
+
+
+def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None) -> dict:
+    """Mean joint angle error and seconds per frame of ``settings`` on each sequence."""
+    from ..track.tracker import Tracker
+    from .metrics import per_frame_joint_error
+
+    rows = []
+    for seq in sequences:
+        n = len(seq) if frames is None else min(frames, len(seq))
+        tr = Tracker(db.without_motion(seq.motion), seq.bodies["deformable"], settings, seed=seed)
+        t0 = time.perf_counter()
+        res = tr.track(seq.masks[:n], seq.truth[:2])
+        dt = (time.perf_counter() - t0) / n
+        err = per_frame_joint_error(res.states[2:], seq.truth[2:n])
+        rows.append({"sequence": seq.name, "frames": n, "jae": float(np.nanmean(err)),
+                     "max": float(np.nanmax(err)), "s_per_frame": dt,
+                     "lost": res.status.count("lost"), "reinit": res.status.count("reinit")})
+    return {"mean_jae": float(np.mean([r["jae"] for r in rows])),
+            "mean_s_per_frame": float(np.mean([r["s_per_frame"] for r in rows])), "rows": rows}
+
+
+SWEEPS = {
+    "weights": [(1.0, 1.0, 1.0), (10.0, 1.0, 0.3), (30.0, 1.0, 0.3), (30.0, 1.0, 1.0), (100.0, 1.0, 0.3)],
+    "region_size": [20, 40, 60, 120],
+    "particles": [(100, 5), (300, 3), (300, 5), (600, 5), (1000, 5)],
+}
+
+
+def run_tuning(mocap: str, db_path: str | None, frames: int = 60, fps: float = 30.0,
+               sweeps=("weights", "region_size", "particles"), out=print) -> dict:
+    """Run the sweeps; returns every figure (and prints a line per setting)."""
+    from ..database import MotionDatabase, build_database
+    from ..render.shapes import default_shapes
+    from ..sources import motions_from_folders
+    from ..track.tracker import TrackerSettings
+
+    db = (MotionDatabase.load(db_path) if db_path else
+          build_database(motions_from_folders([mocap]), default_shapes(), fps=fps, jobs=2))
+    seqs = _sequences(mocap, frames, fps)
+    base = TrackerSettings()
+    results = {}
+    for sweep in sweeps:
+        results[sweep] = []
+        for value in SWEEPS[sweep]:
+            if sweep == "particles":
+                s = replace(base, particles=value[0], layers=value[1])
+            else:
+                s = replace(base, **{sweep: value})
+            r = evaluate_settings(db, seqs, s, frames=frames)
+            results[sweep].append({"value": value, **r})
+            per = ", ".join(f"{x['sequence']} {x['jae']:.2f}" for x in r["rows"])
+            out(f"{sweep}={value}: mean JAE {r['mean_jae']:.2f} deg, "
+                f"{r['mean_s_per_frame']:.3f} s/frame ({per})")
+    return results
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pftrack.evaluation.tuning", description=__doc__.splitlines()[0])
+    ap.add_argument("--mocap", required=True)
+    ap.add_argument("--db", help="a database at the tuning fps built from --mocap (default: build it)")
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--fps", type=float, default=30.0)
+    ap.add_argument("--sweeps", nargs="+", default=list(SWEEPS), choices=list(SWEEPS))
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    r = run_tuning(a.mocap, a.db, a.frames, a.fps, a.sweeps)
+    if a.json:
+        from ..fileio import write_text_atomic
+        write_text_atomic(a.json, json.dumps(r, indent=2, default=list) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
