@@ -147,9 +147,9 @@ def cmd_demo(args) -> int:
     from .demo import run_demo
 
     r = run_demo(args.out, n_frames=args.frames, seed=args.seed)
-    print(f"demo: {r['frames']} frames of a held-out walk (shape {r['shape']}) in {args.out}/frames, "
-          f"truth in {args.out}/truth.csv; embedded database {r['database_frames']} frames; "
-          f"{r['seconds_render'] + r['seconds_database']:.1f} s")
+    print(f"demo: {r['frames']} frames of a held-out walk (shape {r['shape']}), joint angle error "
+          f"{r['joint_angle_error_deg']:.2f} deg, {r['frames_tracked_per_second']:.1f} frames/s; "
+          f"poses in {args.out}/poses.csv")
     return 0
 
 

@@ -142,8 +142,16 @@ class MotionDatabase:
         try:
             seqs = [SequenceInfo(**s) for s in header["sequences"]]
             fps = float(header["fps"])
-        except (KeyError, TypeError, ValueError) as e:
+        except (KeyError, TypeError, ValueError, OverflowError) as e:
             raise ParseError(path, f"corrupt sequence table ({e})") from None
+        if not (np.isfinite(fps) and fps > 0):
+            raise ParseError(path, f"corrupt header: frame rate {header['fps']!r} is not a positive number")
+        for s in seqs:
+            if not (all(isinstance(getattr(s, f), str) for f in ("name", "motion", "shape", "source"))
+                    and all(isinstance(getattr(s, f), int) and not isinstance(getattr(s, f), bool)
+                            for f in ("start", "n_frames"))
+                    and isinstance(s.fps, (int, float)) and np.isfinite(s.fps) and s.fps > 0):
+                raise ParseError(path, f"corrupt sequence table entry {vars(s)!r}"[:200])
         db = cls(arrays["angles"].astype(np.float32), arrays["root"].astype(np.float32),
                  arrays["features"].astype(np.float32), arrays["seq"].astype(np.int32),
                  arrays["frame"].astype(np.int32), arrays["lengths"].astype(np.float32),

@@ -1,9 +1,12 @@
-"""``pftrack demo``: a held-out walk from the embedded gait model, rendered, and the default database.
+"""``pftrack demo``: track a held-out walk from the embedded gait model, with nothing but the package.
 
-Until the trackers land this demo produces their inputs: frames of a walk
-sampled from the shipped gait model, rendered with a body shape that is not
-among the database's shapes (an honest held-out case), the true poses, and
-the embedded motion database the walk will be tracked against.
+A walk is sampled from the shipped gait model (with a seed of its own, so it
+is none of the database's walks), rendered with a body shape that is not among
+the database's 15 (an honest held-out case), written to ``frames/`` with its
+truth, and tracked with the default annealed particle search against a
+database sampled from the same gait model. Until automatic initialisation
+lands, the track starts, as in the paper, from the true poses of the first two
+frames.
 """
 
 from __future__ import annotations
@@ -20,13 +23,19 @@ from .fileio import write_text_atomic
 def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float = 30.0,
              height_px: float = 200.0) -> dict:
     """Run the demo and return its report (also written to ``out_dir/report.json``)."""
+    from .body.build import build_from_part_masks
+    from .body.model import save_model
     from .database import build_database
+    from .evaluation.metrics import per_frame_joint_error, per_frame_virtual_error
     from .gait.model import load_default_gait_model
     from .gait.sample import sample_walk
     from .outputs import write_render
+    from .posesio import write_poses_csv
+    from .pose import angles_from_joints, pack_state
     from .render.renderer import render_sequence
     from .render.shapes import default_shapes, holdout_shape
     from .sources import default_motions
+    from .track.tracker import Tracker, TrackerSettings
 
     out = Path(out_dir)
     t0 = time.perf_counter()
@@ -35,17 +44,32 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     walk = sample_walk(load_default_gait_model(), n_frames, fps, rng)
     walk.name = "demo_walk"
     shape = holdout_shape()
-    result = render_sequence(walk, shape, height_px=height_px)
+    result = render_sequence(walk, shape, height_px=height_px, parts=True)
     write_render(out, result, source=f"embedded gait model, seed {seed}")
+    joints = result.joints2d[:, :15]
+    angles, _, root = angles_from_joints(joints)
+    truth = pack_state(angles, root)
+    body = build_from_part_masks({p: m[0] for p, m in result.part_masks.items()}, joints[0],
+                                 source={"type": "render", "path": str(out), "frame": 0})
+    save_model(body, out / "body.json")
     t1 = time.perf_counter()
     db = build_database(default_motions(20, 4.0, fps, seed=seed), default_shapes(), fps=fps, jobs=2)
     db.meta.update(source="embedded gait model", seed=seed)
-    db.save(out / "database.npz")
     t2 = time.perf_counter()
+    tracker = Tracker(db, body, TrackerSettings(), seed=seed)
+    track = tracker.track(result.masks, truth[:2])
+    write_poses_csv(out / "poses.csv", track.to_table(fps))
+    t3 = time.perf_counter()
+    jae = float(np.nanmean(per_frame_joint_error(track.states[2:], truth[2:])))
+    vae = float(np.nanmean(per_frame_virtual_error(track.states[2:], truth[2:])))
     report = {"frames": int(n_frames), "fps": fps, "shape": shape.name,
+              "joint_angle_error_deg": round(jae, 3), "virtual_angle_error_deg": round(vae, 3),
+              "frames_tracked_per_second": round((n_frames - 2) / (t3 - t2), 2),
+              "status": {s: track.status.count(s) for s in sorted(set(track.status))},
               "database_frames": len(db), "database_sequences": len(db.sequences),
-              "seconds_render": round(t1 - t0, 3), "seconds_database": round(t2 - t1, 3),
-              "tracking": "not yet available in this version: frames/ and truth.csv are its input",
-              "outputs": ["frames/", "truth.csv", "meta.json", "database.npz"]}
+              "seconds": {"render": round(t1 - t0, 2), "database": round(t2 - t1, 2),
+                          "tracking": round(t3 - t2, 2)},
+              "initialisation": "true poses of frames 0 and 1",
+              "outputs": ["frames/", "truth.csv", "meta.json", "body.json", "poses.csv"]}
     write_text_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
     return report

@@ -43,6 +43,8 @@ EXTRA_ANGLES: tuple[str, ...] = ("l_foot", "r_foot", "l_hand", "r_hand")
 ROOT_CHANNELS: tuple[str, ...] = ("root_height_cm", "root_surge_cm")
 CHANNELS: tuple[str, ...] = BONES + EXTRA_ANGLES + ROOT_CHANNELS
 N_ANGLE_CHANNELS = len(BONES) + len(EXTRA_ANGLES)
+_SCALARS = ("speed_ref", "speed_mean", "speed_std", "cadence_intercept", "cadence_slope", "cadence_std",
+            "bandwidth", "noise_tau_s", "hip_half_width", "shoulder_half_width")
 
 
 def fourier_basis(phase, n_harmonics: int) -> np.ndarray:
@@ -147,6 +149,9 @@ class GaitModel:
         self.noise_std = _arr(self.noise_std, (C,), "noise_std")
         self.segment_lengths = _arr(self.segment_lengths, (len(SEGMENTS),), "segment_lengths")
         self.bone_lengths_2d = _arr(self.bone_lengths_2d, (len(BONES),), "bone_lengths_2d")
+        for name in _SCALARS:
+            if not np.isfinite(getattr(self, name)):
+                raise PftrackError(f"gait model field '{name}' is not a finite number")
         if self.channels != CHANNELS:
             raise PftrackError(f"gait model channels {self.channels} differ from this version's "
                                f"{CHANNELS}; refit the model (pftrack gait fit --mocap DIR)")
@@ -236,9 +241,11 @@ class GaitModel:
                 hip_half_width=float(d["hip_half_width"]),
                 shoulder_half_width=float(d["shoulder_half_width"]),
                 meta=dict(d.get("meta", {})))
-        except (KeyError, TypeError, ValueError) as e:
+        except (KeyError, TypeError, ValueError, OverflowError) as e:
             raise PftrackError(f"{source}: malformed gait model ({type(e).__name__}: {e}); "
                                f"refit with 'pftrack gait fit --mocap DIR'") from e
+        except PftrackError as e:  # a field check of __post_init__: say which file
+            raise PftrackError(f"{source}: {e}") from e
 
     def to_json(self) -> str:
         """Compact, still diffable JSON text: one line per innermost number list."""

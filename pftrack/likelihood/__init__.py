@@ -14,8 +14,9 @@ from .._numba_cache import invalidate_if_changed as _invalidate
 # _energy's kernel calls _raster's and _edt's: a change in either must drop the cache.
 _invalidate(_Path(__file__).parent, ["_raster.py", "_edt.py", "_energy.py"])
 
-from .api import COORD_LIMIT  # noqa: E402, SilhouetteLikelihood, distance_transform, invalid_energy, rasterize
-from .roi import DEFAULT_HEIGHT  # noqa: E402, DEFAULT_MARGIN, Roi, canonical_scale, make_roi
+from .api import (COORD_LIMIT, SilhouetteLikelihood, distance_transform,  # noqa: E402
+                  invalid_energy, rasterize)
+from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, Roi, canonical_scale, make_roi  # noqa: E402
 
 __all__ = [
     "COORD_LIMIT", "DEFAULT_HEIGHT", "DEFAULT_MARGIN", "Roi", "SilhouetteLikelihood",
