@@ -129,7 +129,10 @@ _MAX_M = 2.0  # no radius or offset of a human body part exceeds this
 def _number(v) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise TypeError
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:  # a JSON integer too large for a float
+        raise TypeError from None
     if not math.isfinite(v):
         raise TypeError
     return v
