@@ -176,6 +176,8 @@ class MotionDatabase:
         for k, s in enumerate(self.sequences):
             if s.start != start or s.n_frames < 1:
                 return f"sequence {s.name} does not start at row {start}"
+            if s.start + s.n_frames > n:  # before any array of n_frames is made
+                return f"sequence {s.name} runs past the last row ({n})"
             rows = slice(s.start, s.start + s.n_frames)
             if (self.seq[rows] != k).any() or (self.frame[rows] != np.arange(s.n_frames)).any():
                 return f"rows of sequence {s.name} are not contiguous and in frame order"

@@ -19,7 +19,8 @@ def run(*args):
     return subprocess.run([sys.executable, "-m", "pftrack", *args], capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("cmd", [[], ["db"], ["db", "build"], ["render"], ["gait", "fit"], ["demo"]])
+@pytest.mark.parametrize("cmd", [[], ["db"], ["db", "build"], ["render"], ["gait", "fit"], ["demo"],
+                                 ["body", "build"], ["bench", "likelihood"], ["track"], ["evaluate"]])
 def test_help_for_every_command(cmd):
     r = run(*cmd, "--help")
     assert r.returncode == 0 and "usage: pftrack" in r.stdout

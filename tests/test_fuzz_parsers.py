@@ -16,6 +16,7 @@ gait model JSON, body shape JSON, joints JSON).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import itertools
@@ -23,7 +24,6 @@ import json
 import math
 import os
 import random
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -67,9 +67,11 @@ def report_case_count(request):
     if getattr(request.config, "cache", None) is not None:
         request.config.cache.set("pftrack/fuzz_cases", data)
     tr = request.config.pluginmanager.get_plugin("terminalreporter")
+    cap = request.config.pluginmanager.get_plugin("capturemanager")
     if tr is not None:
-        tr.write_line("")
-        tr.write_line(COUNTER.summary())
+        with cap.global_and_fixture_disabled() if cap is not None else contextlib.nullcontext():
+            tr.write_line("")
+            tr.write_line(COUNTER.summary())
 
 
 @pytest.fixture(scope="module")
@@ -663,7 +665,7 @@ def test_fuzz_database(work, db_seed, edits):
     for edit, seed in edits:
         try:
             data = mutate_db(data, edit, seed)
-        except (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile):
+        except Exception:  # noqa: BLE001 - the mutator (not the loader) failed on a broken file
             break  # a structured edit of an already broken file: test what we have
     run_db(work, data)
 

@@ -118,15 +118,17 @@ def test_singular_region_gives_finite_energy():
     assert p.energy(same[0] + 5) == pytest.approx(0.5 * 10 * 25 / 1.0, rel=1e-6)
 
 
-def _simulate_ar2(rng, A, B, n_clips, L, noise=0.3):
+def _simulate_ar2(rng, A, B, n_clips, L, noise=0.3, mu=None):
+    """Clips of x_t - mu = A (x_{t-1} - mu) + B (x_{t-2} - mu) + v_t (mu: the process mean)."""
     clips = []
     m = len(A)
+    mu = np.zeros(m) if mu is None else np.asarray(mu, float)
     for _ in range(n_clips):
         x = np.zeros((L, m))
         x[0], x[1] = rng.normal(0, 10, m), rng.normal(0, 10, m)
         for t in range(2, L):
             x[t] = A @ x[t - 1] + B @ x[t - 2] + rng.normal(0, noise, m)
-        clips.append(x)
+        clips.append(x + mu)
     return clips
 
 
@@ -135,13 +137,17 @@ def test_ar2_fit_recovers_a_known_model():
     th = 0.3  # a damped rotation: every angle oscillates
     A = np.array([[2 * np.cos(th) * 0.98, 0.05], [0.0, 2 * np.cos(th) * 0.98]])
     B = -0.98 ** 2 * np.eye(2)
-    clips = _simulate_ar2(rng, A, B, 200, 11)
+    mu = np.array([25.0, -40.0])  # walking angles have means: a raw-angle AR(2) could not fit this
+    clips = _simulate_ar2(rng, A, B, 200, 11, mu=mu)
     m = fit_ar2(clips)
     assert np.allclose(m.A, A, atol=0.03) and np.allclose(m.B, B, atol=0.03)
     assert np.allclose(m.noise.cov, 0.09 * np.eye(2) + 0.25 * np.eye(2), atol=0.05)  # Q + floor 0.5^2
     assert m.lam <= 1.0  # plenty of data: little regularisation
     x1, x2 = np.array([3.0, -2.0]), np.array([1.0, 0.5])
-    assert np.allclose(m.predict(x1, x2), m.A @ x1 + m.B @ x2)
+    c = m.center
+    assert np.allclose(m.predict(x1, x2), c + m.A @ (x1 - c) + m.B @ (x2 - c) + m.intercept)
+    # The fitted intercept is the one the true model implies about the fitted centre.
+    assert np.allclose(c + m.intercept / (1 - np.diag(m.A + m.B)).mean(), mu, atol=1.5)
     assert m.energy(m.predict(x1, x2), x1, x2) == pytest.approx(0.0, abs=1e-12)
 
 
@@ -153,6 +159,7 @@ def test_ar2_cross_validation_regularises_scarce_noisy_data():
     assert scarce.lam > plenty.lam
     single = fit_ar2(_simulate_ar2(rng, A, B, 1, 11))
     assert np.allclose(np.hstack([single.A, single.B]), np.hstack([A, B]), atol=0.05)
+    assert np.allclose(single.intercept, 0.0, atol=0.05)
 
 
 def test_region_clips_stay_inside_their_sequence():

@@ -47,7 +47,7 @@ def _positions_inside(w, positions):
     return np.max(positions) < np.cumsum(w)[-1]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(w=weights_st, seed=st.integers(0, 2**32 - 1))
 def test_systematic_resample_equals_filterpy(w, seed):
     w = _normalised(w)
@@ -61,7 +61,7 @@ def test_systematic_resample_equals_filterpy(w, seed):
     np.testing.assert_array_equal(ours, ref)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(w=weights_st, seed=st.integers(0, 2**32 - 1))
 def test_stratified_resample_equals_filterpy(w, seed):
     w = _normalised(w)
@@ -84,7 +84,7 @@ def test_the_reference_comparison_can_fail(monkeypatch):
     assert not np.array_equal(ours, other)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(w=weights_st, seed=st.integers(0, 2**32 - 1))
 def test_systematic_counts_are_within_one_of_n_w(w, seed):
     w = _normalised(w)

@@ -271,7 +271,7 @@ def read_joints_json(path: str | Path) -> np.ndarray:
     out = np.empty((len(JOINTS), 2))
     for i, (n, v) in enumerate(items):
         ok = (isinstance(v, (list, tuple)) and len(v) == 2
-              and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v))
+              and all(isinstance(c, (int, float)) and not isinstance(c, bool) and abs(c) <= 1e300 for c in v))
         if not ok:
             raise ParseError(path, f"joint {n}: expected [x, y] with two finite numbers, got {v!r}"[:160])
         out[i] = v

@@ -136,6 +136,8 @@ class GaitModel:
         comps = np.asarray(self.components, dtype=float)
         if comps.size == 0:
             comps = comps.reshape(0, C, n)
+        if comps.ndim != 3:
+            raise PftrackError(f"gait model field 'components' has shape {comps.shape}, expected (R, {C}, {n})")
         self.components = _arr(comps, (comps.shape[0], C, n), "components")
         self.speed_range = _arr(self.speed_range, (2,), "speed_range")
         self.cadence_range = _arr(self.cadence_range, (2,), "cadence_range")

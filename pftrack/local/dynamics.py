@@ -13,8 +13,14 @@ for a smooth motion and is what the fit falls back on when a clip set is too
 small. lambda is chosen by K-fold cross-validation over the clips, Q is the
 (regularised) covariance of the residuals.
 
-Angles are unwrapped within each clip before fitting (walking never nears the
-wrap, but the code does not rely on it).
+The model is fitted on deviations from a centre c, the circular mean of the
+clips' poses, with an intercept d: x_t - c = A (x_{t-1} - c) + B (x_{t-2} - c)
++ d + v_t, every difference wrapped. The centre keeps the regression away
+from the ±180 wrap; the intercept makes the fit equivariant under a rotation
+of the angles (without it an AR(2) is only equivariant when A + B = I, so the
+same motion near the wrap or away from it, or with another mean angle, would
+get different models). The ridge pulls d toward 0, so at large lambda the
+model is constant velocity about the centre.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..angles import wrap_deg
+from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
 from .prior import GaussianPrior, regularise_cov
 
@@ -40,6 +46,8 @@ class ARModel:
     Attributes
     ----------
     A, B : (m, m)
+    center : (m,) the angles the model is centred on (degrees)
+    intercept : (m,) the intercept d (degrees)
     noise : GaussianPrior with zero mean and covariance Q
     lam : the regulariser chosen by cross-validation
     cv_error : mean held-out squared error per angle at ``lam`` (degrees^2)
@@ -47,42 +55,47 @@ class ARModel:
 
     A: np.ndarray
     B: np.ndarray
+    center: np.ndarray
+    intercept: np.ndarray
     noise: GaussianPrior
     lam: float
     cv_error: float
 
     def predict(self, x_prev, x_prev2) -> np.ndarray:
-        """y_t = A x_{t-1} + B x_{t-2} (x_{t-2} unwrapped next to x_{t-1} first)."""
-        x1 = np.asarray(x_prev, float)
-        x2 = x1 - wrap_deg(x1 - np.asarray(x_prev2, float))
-        return wrap_deg(x1 @ self.A.T + x2 @ self.B.T)
+        """y_t = c + A (x_{t-1} - c) + B (x_{t-2} - c) + d, differences wrapped."""
+        d1 = wrap_deg(np.asarray(x_prev, float) - self.center)
+        d2 = wrap_deg(np.asarray(x_prev2, float) - self.center)
+        return wrap_deg(self.center + d1 @ self.A.T + d2 @ self.B.T + self.intercept)
 
     def energy(self, x, x_prev, x_prev2) -> np.ndarray:
-        """E_dyn (Eq. 19): half the Mahalanobis distance of x from the prediction under Q."""
+        """E_dyn (Eq. 19): half the squared Mahalanobis distance of x from the prediction under Q."""
         y = self.predict(x_prev, x_prev2)
         d = wrap_deg(np.asarray(x, float) - y)
         return 0.5 * np.einsum("...i,ij,...j->...", d, self.noise.precision, d)
 
 
-def clip_matrices(clips: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def clip_matrices(clips: list[np.ndarray], center: np.ndarray | float = 0.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stack clips into U (targets), V (lagged inputs) and a clip id per column (Eq. 9-11).
 
     Parameters
     ----------
     clips : list of (L, m) arrays, L >= 3, angles in degrees
+    center : (m,) angles subtracted (wrapped) before stacking
 
     Returns
     -------
-    U : (m, n), V : (2m, n), group : (n,)
+    U : (m, n), V : (2m + 1, n) (the last row is ones, for the intercept), group : (n,)
     """
     us, vs, gs = [], [], []
     for g, c in enumerate(clips):
         c = np.asarray(c, float)
         if c.ndim != 2 or len(c) < 3:
             continue
-        c = np.rad2deg(np.unwrap(np.deg2rad(c), axis=0))
+        # Deviations from the centre, continuous along the clip (unwrapped).
+        c = np.rad2deg(np.unwrap(np.deg2rad(wrap_deg(c - center)), axis=0))
         us.append(c[2:].T)
-        vs.append(np.vstack([c[1:-1].T, c[:-2].T]))
+        vs.append(np.vstack([c[1:-1].T, c[:-2].T, np.ones((1, len(c) - 2))]))
         gs.append(np.full(len(c) - 2, g))
     if not us:
         raise PftrackError("an AR(2) fit needs at least one clip of three or more poses")
@@ -97,8 +110,8 @@ def _solve(U, V, lam, C0):
 
 
 def constant_velocity(m: int) -> np.ndarray:
-    """C0 = (2I, -I): x_t = 2 x_{t-1} - x_{t-2}."""
-    return np.hstack([2.0 * np.eye(m), -np.eye(m)])
+    """C0 = (2I, -I, 0): x_t = 2 x_{t-1} - x_{t-2}, no intercept."""
+    return np.hstack([2.0 * np.eye(m), -np.eye(m), np.zeros((m, 1))])
 
 
 def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,
@@ -109,7 +122,9 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
     independent). With fewer clips than folds, leave-one-clip-out; with one
     clip, the largest lambda of the grid (the model stays near constant velocity).
     """
-    U, V, group = clip_matrices(clips)
+    usable = [np.asarray(c, float) for c in clips if np.ndim(c) == 2 and len(c) >= 3]
+    center = circular_mean_deg(np.vstack(usable), axis=0) if usable else 0.0
+    U, V, group = clip_matrices(clips, center)
     m = U.shape[0]
     C0 = constant_velocity(m)
     ids = np.unique(group)
@@ -134,7 +149,8 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
     res = U - C @ V
     Q = res @ res.T / max(res.shape[1] - 1, 1)
     noise = GaussianPrior.from_cov(np.zeros(m), regularise_cov(Q, min_std=noise_min_std))
-    return ARModel(A=C[:, :m], B=C[:, m:], noise=noise, lam=lam, cv_error=cv_error)
+    return ARModel(A=C[:, :m], B=C[:, m:2 * m], center=np.asarray(center, float),
+                   intercept=C[:, 2 * m].copy(), noise=noise, lam=lam, cv_error=cv_error)
 
 
 def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarray,

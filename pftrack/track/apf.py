@@ -63,21 +63,33 @@ def solve_beta(energies: np.ndarray, target_ess: float) -> float:
     finite = np.isfinite(e)
     if finite.sum() <= 1:
         return 0.0
-    d = e[finite] - e[finite].min()
+    with np.errstate(over="ignore"):
+        d = e[finite] - e[finite].min()
+    # A spread beyond the float range (energies near +-1e308) must not become inf.
+    d = np.minimum(d, np.finfo(float).max)
     if d.max() <= 0.0:
         return 0.0
 
     def f(beta):
-        return effective_sample_size(normalise_log_weights(-beta * d)) - target_ess
+        with np.errstate(over="ignore", under="ignore"):
+            return effective_sample_size(normalise_log_weights(-beta * d)) - target_ess
 
     if f(0.0) <= 0.0:
         return 0.0
-    hi = 1.0 / max(np.median(d[d > 0]) if (d > 0).any() else 1.0, 1e-300)
+    hi = 1.0 / float(np.median(d[d > 0]))
+    if not np.isfinite(hi) or hi <= 0.0:
+        hi = np.finfo(float).tiny
     while f(hi) > 0.0:
         hi *= 4.0
         if hi > _BETA_MAX:
             return _BETA_MAX
     return float(brentq(f, 0.0, hi, xtol=1e-12 * hi, rtol=1e-10))
+
+
+def _energies(objective, x) -> np.ndarray:
+    # NaN would win np.argmin and never lose a comparison: it counts as invalid (+inf).
+    e = np.asarray(objective(x), float)
+    return np.where(np.isnan(e), np.inf, e)
 
 
 def _weighted_stats(states, w):
@@ -120,7 +132,7 @@ def annealed_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random
     if extra is not None:
         x[: len(extra)] = extra
     x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
-    e = np.asarray(objective(x), float)
+    e = _energies(objective, x)
     n_eval = len(x)
     best_i = int(np.argmin(e))
     best_x, best_e = x[best_i].copy(), float(e[best_i])
@@ -143,7 +155,7 @@ def annealed_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random
         spread = np.maximum(np.minimum(layer_std, spread) * shrink, floor)
         x = x + rng.standard_normal(x.shape) * spread
         x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
-        e = np.asarray(objective(x), float)
+        e = _energies(objective, x)
         n_eval += len(x)
         i = int(np.argmin(e))
         if e[i] < best_e:

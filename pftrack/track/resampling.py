@@ -23,7 +23,10 @@ def normalise_log_weights(log_w: np.ndarray) -> np.ndarray:
     if not finite.any():
         return np.full(len(lw), 1.0 / len(lw))
     w = np.zeros(len(lw))
-    w[finite] = np.exp(lw[finite] - lw[finite].max())
+    with np.errstate(over="ignore"):
+        # Log weights spanning more than the float range: the far ones are 0 anyway.
+        d = lw[finite] - lw[finite].max()
+    w[finite] = np.exp(np.nan_to_num(d, nan=-np.inf, neginf=-np.inf))
     return w / w.sum()
 
 

@@ -258,6 +258,8 @@ class Tracker:
                 continue
             cache.set_feature(t, silhouette_feature(mask))
             last = [k for k in range(len(states)) if np.isfinite(states[k]).all()]
+            if t >= 2 and len(last) < 2:
+                raise PftrackError("frames 0 and 1 must show the person: tracking starts from their poses")
             if t < 2:
                 x = init[t].copy()
                 e_lik = float(np.asarray(self.scorer_factory(mask, self.body)(x[None]))[0])

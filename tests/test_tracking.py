@@ -1,0 +1,107 @@
+"""The trackers on a held-out rendered walk: accuracy, local vs global dynamics, seeds, the optimizer.
+
+The sequence is a walk sampled from the embedded gait model with its own seed
+(not one of the database's walks) rendered with the held-out body shape (not
+one of the database's shapes), tracked from its true first two frames.
+
+Measured with the defaults of 2026-12-14 (weights 30, 1, 0.3; 300 particles, 5 layers), 30 frames at
+30 fps, database 6 walks x 3 shapes, mean joint angle error over all 30 frames:
+apf local seed 0: 2.83 deg, seed 1: 2.57 deg; apf global: 2.54 deg; optimizer (6 frames, 150 evaluations):
+0.9 deg. Two other walks gave local 2.61 / 2.49 and global 2.19 / 2.79 deg. The bounds below are about
+twice those figures.
+"""
+
+import numpy as np
+import pytest
+
+from pftrack.database import build_database
+from pftrack.evaluation.metrics import per_frame_joint_error
+from pftrack.evaluation.sequences import render_validation_sequence
+from pftrack.gait.model import load_default_gait_model
+from pftrack.gait.sample import sample_walk
+from pftrack.render.shapes import default_shapes, holdout_shape
+from pftrack.sources import default_motions
+from pftrack.track.tracker import Tracker, TrackerSettings
+
+FPS = 30.0
+N_FRAMES = 30
+APF_BOUND_DEG = 5.5          # measured 2.5-2.8
+LOCAL_VS_GLOBAL_MARGIN = 1.0  # measured local - global: +0.29, +0.42, -0.30 deg on three walks
+SEED_SPREAD_DEG = 1.5         # measured |seed 0 - seed 1|: 0.26, 0.05, 0.03 deg
+OPTIMIZER_FRAMES = 6
+OPTIMIZER_BOUND_DEG = 3.0     # measured 0.9
+
+
+@pytest.fixture(scope="module")
+def case():
+    db = build_database(default_motions(6, 4.0, FPS, seed=0), default_shapes()[:3], fps=FPS)
+    walk = sample_walk(load_default_gait_model(), N_FRAMES, FPS, np.random.default_rng([1, 1]))
+    walk.name = "held_out_walk"
+    seq = render_validation_sequence(walk, holdout_shape(), FPS, height_px=200)
+    assert seq.shape not in {s.shape for s in db.sequences}
+    assert seq.motion not in db.motions
+    return db, seq
+
+
+def track(case, n_frames=N_FRAMES, seed=0, **settings):
+    db, seq = case
+    tracker = Tracker(db, seq.bodies["deformable"], TrackerSettings(**settings), seed=seed)
+    result = tracker.track(iter(seq.masks[:n_frames]), seq.truth[:2])
+    return result, per_frame_joint_error(result.states, seq.truth[:n_frames])
+
+
+@pytest.fixture(scope="module")
+def apf_local(case):
+    return track(case, seed=0)
+
+
+@pytest.fixture(scope="module")
+def apf_global(case):
+    return track(case, seed=0, dynamics="global")
+
+
+def test_apf_default_settings_track_the_held_out_walk(case, apf_local):
+    r, err = apf_local
+    assert r.states.shape == (N_FRAMES, 16) and np.isfinite(r.states).all()
+    assert r.status == ["ok"] * N_FRAMES
+    np.testing.assert_array_equal(r.states[:2], case[1].truth[:2])      # the given frames
+    assert np.isfinite(r.energy[2:]).all() and np.isfinite(r.spread).all()
+    assert (r.spread[2:, :10] > 0).all()
+    assert len(r.seconds) == N_FRAMES and (r.seconds > 0).all()
+    assert err.mean() < APF_BOUND_DEG, err.round(2)
+    assert err[2:].mean() < APF_BOUND_DEG
+    assert err.max() < 3 * APF_BOUND_DEG                                # no lost stretch
+
+
+def test_local_dynamics_not_worse_than_global(apf_local, apf_global):
+    _, e_local = apf_local
+    r_global, e_global = apf_global
+    assert r_global.settings["dynamics"] == "global"
+    assert e_global.mean() < APF_BOUND_DEG
+    assert e_local.mean() <= e_global.mean() + LOCAL_VS_GLOBAL_MARGIN
+
+
+def test_same_seed_gives_identical_states(case, apf_local):
+    # Frame t depends only on frames <= t and the Generator's stream: a shorter run with the same
+    # seed must reproduce the longer run's first frames exactly.
+    r, _ = apf_local
+    again, _ = track(case, n_frames=12, seed=0)
+    np.testing.assert_array_equal(again.states, r.states[:12])
+    np.testing.assert_array_equal(again.spread, r.spread[:12])
+    np.testing.assert_array_equal(again.energy, r.energy[:12])
+
+
+def test_different_seed_different_but_equally_good(case, apf_local):
+    r0, e0 = apf_local
+    r1, e1 = track(case, seed=1)
+    assert not np.array_equal(r0.states[2:], r1.states[2:])
+    assert e1.mean() < APF_BOUND_DEG
+    assert abs(e1.mean() - e0.mean()) < SEED_SPREAD_DEG
+
+
+def test_optimizer_gives_a_finite_accurate_track(case):
+    r, err = track(case, n_frames=OPTIMIZER_FRAMES, method="optimizer", max_evals=150)
+    assert r.states.shape == (OPTIMIZER_FRAMES, 16) and np.isfinite(r.states).all()
+    assert np.isfinite(r.energy[2:]).all() and np.isnan(r.spread[2:]).all()
+    assert r.settings["method"] == "optimizer"
+    assert err.mean() < OPTIMIZER_BOUND_DEG, err.round(2)
