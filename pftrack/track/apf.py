@@ -145,7 +145,8 @@ def annealed_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random
         finite = np.isfinite(e)
         if not finite.any() or beta == 0.0:
             degenerate = True
-        log_w = np.where(finite, -beta * (e - (e[finite].min() if finite.any() else 0.0)), -np.inf)
+        with np.errstate(invalid="ignore", over="ignore"):  # the inf entries are masked out
+            log_w = np.where(finite, -beta * (e - (e[finite].min() if finite.any() else 0.0)), -np.inf)
         w = normalise_log_weights(log_w)
         if layer == n_layers - 1:
             break
