@@ -72,7 +72,7 @@ def cmd_db_build(args) -> int:
         motions = default_motions(args.walks, args.seconds, args.fps, seed=args.seed)
         source = "embedded gait model"
     else:
-        motions = motions_from_folders(args.mocap)
+        motions = motions_from_folders(args.mocap, exclude=args.exclude)
         source = ", ".join(str(p) for p in args.mocap)
     shapes = _shapes_from_args(args)
     t1 = time.perf_counter()
@@ -268,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--mocap", nargs="+", metavar="DIR", help="mocap folder(s) (trials.csv, AMC+ASF, BVH)")
     src.add_argument("--default", action="store_true", help="sample walks from the embedded gait model")
     b.add_argument("--fps", type=_positive_float, required=True, help="target frame rate")
+    b.add_argument("--exclude", nargs="+", default=[], metavar="TRIAL",
+                   help="--mocap: leave these trials out (e.g. the one you will track)")
     sh = b.add_mutually_exclusive_group()
     sh.add_argument("--shapes", type=_positive_int, metavar="N", help="use the first N default body shapes (default: all 15)")
     sh.add_argument("--shape-file", nargs="+", metavar="S.json", help="body shape JSON spec(s)")

@@ -12,12 +12,13 @@ from .motion3d import Motion3D
 from .sideview import to_camera
 
 
-def motions_from_folders(folders: Sequence[str | Path]) -> list[Motion3D]:
+def motions_from_folders(folders: Sequence[str | Path], exclude: Sequence[str] = ()) -> list[Motion3D]:
     """Read every trial of the given mocap folders and put it in the side camera's frame.
 
     A folder with a ``trials.csv`` lists its trials (and their frame rates);
     otherwise every AMC (at 120 fps, CMU's rate, with the ASF beside it) and
-    every BVH (with its own frame time) under the folder is read.
+    every BVH (with its own frame time) under the folder is read. Trials named
+    in ``exclude`` are left out (e.g. the trial a test will track).
     """
     from .mocap.load import find_trials, load_motion
 
@@ -30,11 +31,24 @@ def motions_from_folders(folders: Sequence[str | Path]) -> list[Motion3D]:
         if not trials:
             raise PftrackError(f"no .amc or .bvh trials found under {folder}")
         for t in trials:
+            if t.trial in exclude:
+                continue
             m = load_motion(t.amc, asf=t.asf, fps=t.fps)
             m.name = t.trial
             m.meta["motion_kind"] = t.motion
             motions.append(to_camera(m))
+    unknown = sorted(set(exclude) - {m.name for m in motions} - _names(folders))
+    if unknown:
+        raise PftrackError(f"--exclude names no trial of these folders: {', '.join(unknown)}")
+    if not motions:
+        raise PftrackError("every trial was excluded: the database would be empty")
     return motions
+
+
+def _names(folders) -> set[str]:
+    from .mocap.load import find_trials
+
+    return {t.trial for f in folders for t in find_trials(Path(f))}
 
 
 def default_motions(n_walks: int, seconds: float, fps: float, seed: int = 0) -> list[Motion3D]:
