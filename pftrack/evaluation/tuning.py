@@ -41,7 +41,7 @@ def _sequences(mocap: str, frames: int, fps: float):
         out.append(render_validation_sequence(cam, get_shape(shape), fps, n_frames=None)
                    if frames <= 0 else
                    render_validation_sequence(cam, get_shape(shape), fps,
-                                              n_frames=int(frames * t.fps / fps) + 1))
+                                              n_frames=frames))
     if not out:
         raise PftrackError(f"none of the tuning trials {[s for s, _ in TUNING_SEQUENCES]} is in {mocap}")
     return out
