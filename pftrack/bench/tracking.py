@@ -23,7 +23,7 @@ from ..errors import PftrackError
 
 def run_tracking_benchmark(mocap: str, trial: str, frames: int = 100, repeats: int = 3,
                            db_path: str | None = None, fps: float = 30.0,
-                           methods=("apf", "optimizer")) -> dict:
+                           methods=("apf", "optimizer"), **settings) -> dict:
     from ..database import MotionDatabase, build_database
     from ..evaluation.metrics import per_frame_joint_error
     from ..evaluation.sequences import render_validation_sequence
@@ -46,12 +46,13 @@ def run_tracking_benchmark(mocap: str, trial: str, frames: int = 100, repeats: i
     out = {m: {"s_per_frame": [], "jae": []} for m in methods}
     for _ in range(repeats):
         for m in methods:
-            tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(method=m), seed=0)
+            tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(method=m, **settings), seed=0)
             t0 = time.perf_counter()
             res = tr.track(seq.masks[:n], seq.truth[:2])
             out[m]["s_per_frame"].append((time.perf_counter() - t0) / n)
             out[m]["jae"].append(float(np.nanmean(per_frame_joint_error(res.states[2:], seq.truth[2:n]))))
-    summary = {"sequence": seq.name, "frames": n, "database_rows": len(db), "repeats": repeats}
+    summary = {"sequence": seq.name, "frames": n, "database_rows": len(db), "repeats": repeats,
+               "settings": settings}
     for m in methods:
         s = float(np.median(out[m]["s_per_frame"]))
         summary[m] = {"s_per_frame_median": s, "fps": 1.0 / s, "jae_deg": out[m]["jae"][0],
@@ -68,19 +69,25 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--db")
+    ap.add_argument("--methods", nargs="+", default=["apf", "optimizer"], choices=["apf", "optimizer"])
+    ap.add_argument("--particles", type=int)
+    ap.add_argument("--layers", type=int)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    r = run_tracking_benchmark(a.mocap, a.trial, a.frames, a.repeats, a.db)
+    settings = {k: v for k, v in (("particles", a.particles), ("layers", a.layers)) if v is not None}
+    r = run_tracking_benchmark(a.mocap, a.trial, a.frames, a.repeats, a.db, methods=tuple(a.methods),
+                               **settings)
     if a.json:
         print(json.dumps(r, indent=2))
         return 0
     print(f"tracking {r['sequence']}, {r['frames']} frames at 30 fps, database {r['database_rows']} rows, "
           f"median of {r['repeats']}:")
-    for m in ("apf", "optimizer"):
+    for m in a.methods:
         x = r[m]
         print(f"  {m:9s}: {x['s_per_frame_median']:.3f} s/frame ({x['fps']:.2f} frames/s), "
-              f"joint angle error {x['jae_deg']:.2f} deg")
-    print(f"  optimizer / apf time per frame: {r['optimizer_over_apf_time']:.2f}")
+              f"joint angle error {x['jae_deg']:.2f} deg {settings or ''}")
+    if "optimizer_over_apf_time" in r:
+        print(f"  optimizer / apf time per frame: {r['optimizer_over_apf_time']:.2f}")
     return 0
 
 
