@@ -4,9 +4,11 @@ A walk is sampled from the shipped gait model (with a seed of its own, so it
 is none of the database's walks), rendered with a body shape that is not among
 the database's 15 (an honest held-out case), written to ``frames/`` with its
 truth, and tracked with the default annealed particle search against a
-database sampled from the same gait model. Until automatic initialisation
-lands, the track starts, as in the paper, from the true poses of the first two
-frames.
+database sampled from the same gait model, through the same job as
+``pftrack track`` (:func:`pftrack.api.track_folder` on the written frames,
+database and body model) and scored as ``pftrack evaluate`` does. Until
+automatic initialisation lands, the track starts, as in the paper, from the
+true poses of the first two frames (``truth.csv``).
 """
 
 from __future__ import annotations
@@ -23,19 +25,16 @@ from .fileio import write_text_atomic
 def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float = 30.0,
              height_px: float = 200.0) -> dict:
     """Run the demo and return its report (also written to ``out_dir/report.json``)."""
+    from .api import evaluate_files, track_folder
     from .body.build import build_from_part_masks
     from .body.model import save_model
     from .database import build_database
-    from .evaluation.metrics import per_frame_joint_error, per_frame_virtual_error
     from .gait.model import load_default_gait_model
     from .gait.sample import sample_walk
     from .outputs import write_render
-    from .posesio import write_poses_csv
-    from .pose import angles_from_joints, pack_state
     from .render.renderer import render_sequence
     from .render.shapes import default_shapes, holdout_shape
     from .sources import default_motions
-    from .track.tracker import Tracker, TrackerSettings
 
     out = Path(out_dir)
     t0 = time.perf_counter()
@@ -46,30 +45,30 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     shape = holdout_shape()
     result = render_sequence(walk, shape, height_px=height_px, parts=True)
     write_render(out, result, source=f"embedded gait model, seed {seed}")
-    joints = result.joints2d[:, :15]
-    angles, _, root = angles_from_joints(joints)
-    truth = pack_state(angles, root)
-    body = build_from_part_masks({p: m[0] for p, m in result.part_masks.items()}, joints[0],
+    body = build_from_part_masks({p: m[0] for p, m in result.part_masks.items()},
+                                 result.joints2d[0, :15],
                                  source={"type": "render", "path": str(out), "frame": 0})
     save_model(body, out / "body.json")
     t1 = time.perf_counter()
     db = build_database(default_motions(20, 4.0, fps, seed=seed), default_shapes(), fps=fps, jobs=2)
     db.meta.update(source="embedded gait model", seed=seed)
+    db.save(out / "database.npz")
     t2 = time.perf_counter()
-    tracker = Tracker(db, body, TrackerSettings(), seed=seed)
-    track = tracker.track(result.masks, truth[:2])
-    write_poses_csv(out / "poses.csv", track.to_table(fps))
+    run = track_folder(out / "frames", out / "database.npz", out / "body.json", out,
+                       init_path=out / "truth.csv", seed=seed, fps=fps, argv=["pftrack", "demo"])
     t3 = time.perf_counter()
-    jae = float(np.nanmean(per_frame_joint_error(track.states[2:], truth[2:])))
-    vae = float(np.nanmean(per_frame_virtual_error(track.states[2:], truth[2:])))
+    ev = evaluate_files(out / "poses.csv", out / "truth.csv")
+    jae = ev["joint_angle_error_after_init_deg"]
+    vae = ev["virtual_angle_error_after_init_deg"]
     report = {"frames": int(n_frames), "fps": fps, "shape": shape.name,
               "joint_angle_error_deg": round(jae, 3), "virtual_angle_error_deg": round(vae, 3),
-              "frames_tracked_per_second": round((n_frames - 2) / (t3 - t2), 2),
-              "status": {s: track.status.count(s) for s in sorted(set(track.status))},
+              "frames_tracked_per_second": round(n_frames / run["seconds"]["tracking"], 2),
+              "status": run["frames_per_status"],
               "database_frames": len(db), "database_sequences": len(db.sequences),
               "seconds": {"render": round(t1 - t0, 2), "database": round(t2 - t1, 2),
                           "tracking": round(t3 - t2, 2)},
               "initialisation": "true poses of frames 0 and 1",
-              "outputs": ["frames/", "truth.csv", "meta.json", "body.json", "poses.csv"]}
+              "outputs": ["frames/", "truth.csv", "meta.json", "body.json", "database.npz",
+                          "poses.csv", "run.json", "report.json"]}
     write_text_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
     return report
