@@ -198,22 +198,30 @@ def _progress_printer(args):
 
 
 def cmd_track(args) -> int:
-    from .api import track_folder
     from .track.tracker import TrackerSettings
+    from .videotrack import TrackOptions, track_inputs
 
     kw = {"method": args.method, "dynamics": args.dynamics}
     if args.particles is not None:
         kw["particles"] = args.particles
     if args.layers is not None:
         kw["layers"] = args.layers
-    run = track_folder(args.frames_dir, args.db, args.body, args.out, args.init,
-                       settings=TrackerSettings(**kw), seed=args.seed, model_kind=args.model,
-                       fps=args.fps, progress=_progress_printer(args), warn=lambda m: _say(args, m),
-                       argv=sys.argv[1:])
-    st = ", ".join(f"{k} {v}" for k, v in run["frames_per_status"].items() if v)
-    _say(args, f"wrote {Path(args.out) / 'poses.csv'} and run.json: {run['inputs']['frames']} frames "
-               f"({st}), {run['seconds']['per_frame_mean']:.3f} s per frame ({args.method}, "
-               f"{args.dynamics} dynamics, seed {args.seed})")
+    TrackerSettings(**kw)                                  # refuse bad settings before any input
+    opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
+                        save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
+                        segmentation=args.silhouettes, direction=args.direction, settings=kw,
+                        seed=args.seed, model_kind=args.model, force=args.force, argv=sys.argv[1:])
+    summary = track_inputs(args.inputs, args.out, opts, progress=_progress_printer(args),
+                           warn=lambda m: _say(args, m), say=lambda m: _say(args, m))
+    failed = [e for e in summary["inputs"] if e["status"] == "failed"]
+    if len(summary["inputs"]) == 1 and failed:
+        raise PftrackError(failed[0]["reason"])
+    for e in failed:
+        print(f"pftrack: error: {e['name']}: {e['reason']}", file=sys.stderr)
+    if failed:
+        _say(args, f"{len(summary['inputs']) - len(failed)} of {len(summary['inputs'])} inputs done; "
+                   f"see {Path(args.out) / 'summary.json'}")
+        return EXIT_USAGE
     return 0
 
 
@@ -239,6 +247,52 @@ def cmd_evaluate(args) -> int:
           f"(failure: joint error above {rule['threshold_deg']:g} deg for {rule['run']} frames)")
     print("frames per status: " + ", ".join(f"{k} {v}" for k, v in r["frames_per_status"].items()))
     return 0
+
+
+# -- experiment (the paper's Sec. 3 protocol) and its statistics --------------------------------
+
+def cmd_experiment(args) -> int:
+    from .evaluation.experiment_cli import run_experiment_command
+
+    return run_experiment_command(args, log=lambda m: _say(args, m))
+
+
+def cmd_compare(args) -> int:
+    from .evaluation.experiment_cli import compare_command
+
+    print(compare_command(args.results, metrics=args.metric))
+    return 0
+
+
+def _add_experiment_commands(sub, common) -> None:
+    x = sub.add_parser("experiment", parents=[common], help="run the paper's validation protocol (Sec. 3)",
+                       description="Track seeded validation sequences (trials x body shapes, each against the "
+                                   "database without its trial) under LD/GD x DM/CM x apf/optimizer; writes "
+                                   "OUT/results.json, OUT/results.md and the figures.")
+    x.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF)")
+    x.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    x.add_argument("--fps", type=int, choices=(120, 30), default=30,
+                   help="120: the 120 fps trials at 120 fps (the paper); 30: all trials resampled (default)")
+    x.add_argument("--quick", action="store_true",
+                   help="3 sequences of 20 frames, small budgets, 3 shapes at 30 fps (about a minute)")
+    x.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (default 1)")
+    x.add_argument("--seed", type=int, default=0, help="seed of the sequence choice and the trackers (default 0)")
+    x.add_argument("--sequences", type=_positive_int, metavar="N", help="validation sequences (default 18)")
+    x.add_argument("--frames", type=_positive_int, metavar="N", help="cap on each sequence's frames (default: all)")
+    x.add_argument("--shapes", type=_positive_int, metavar="N", help="first N default body shapes (default 15)")
+    x.add_argument("--db", metavar="DB.npz", help="prebuilt database at --fps with those shapes (default: build it)")
+    x.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
+    x.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
+    x.add_argument("--max-evals", type=_positive_int, metavar="E", help="optimizer: evaluations per frame")
+    x.add_argument("--speed-sequences", type=int, metavar="N",
+                   help="sequences of the speed-accuracy sweep (default 3; 0 skips it)")
+    x.set_defaults(func=cmd_experiment)
+    c = sub.add_parser("compare", parents=[common], help="print the statistics table of an experiment")
+    c.add_argument("--results", required=True, metavar="results.json", help="written by `pftrack experiment`")
+    c.add_argument("--metric", nargs="+", default=["jae_deg"],
+                   choices=("jae_deg", "vae_deg", "frames_until_failure", "s_per_frame"),
+                   help="metrics to show (default jae_deg)")
+    c.set_defaults(func=cmd_compare)
 
 
 # -- parser ------------------------------------------------------------------------------------
@@ -342,17 +396,42 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--json", action="store_true", help="print the result as JSON instead of the report")
     bl.set_defaults(func=cmd_bench_likelihood)
 
-    t = sub.add_parser("track", parents=[common], help="track the 2D pose in a folder of silhouette masks",
-                       description="Track the 2D pose in a folder of binary silhouette masks "
-                                   "(PNG/JPEG/BMP/TIFF, natural sort order: frame10 after frame9); "
-                                   "writes OUT_DIR/poses.csv and OUT_DIR/run.json.")
-    t.add_argument("frames_dir", metavar="FRAMES_DIR", help="folder of mask images, one per frame")
-    t.add_argument("--db", required=True, metavar="DB.npz", help="motion database (`pftrack db build`)")
-    t.add_argument("--body", required=True, metavar="BODY.json",
-                   help="body model in the frames' pixel scale (`pftrack body build`)")
+    t = sub.add_parser("track", parents=[common], help="track the 2D pose in frames folders and videos",
+                       description="Track the 2D pose of a walking person in each INPUT: a folder of frames "
+                                   "(PNG/JPEG/BMP/TIFF, natural sort order: frame10 after frame9), a video "
+                                   "file OpenCV can read, or a folder holding several of these. Frames that "
+                                   "are binary masks are used as they are, others are segmented against a "
+                                   "median background. One input writes OUT_DIR/poses.csv, poses.json, "
+                                   "angles.png and run.json; several write them under OUT_DIR/NAME/, and "
+                                   "OUT_DIR/summary.json lists each input as done, skipped or failed. "
+                                   "Finished inputs are skipped on a re-run (--force to redo).")
+    t.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="frames folder, video file, or a folder of those")
+    t.add_argument("--db", metavar="DB.npz",
+                   help="motion database (`pftrack db build`; default: the embedded default sampled from "
+                        "the gait model at the input's fps, cached in OUT_DIR/.cache)")
+    t.add_argument("--body", metavar="BODY.json",
+                   help="body model in the frames' pixel scale (`pftrack body build`; default: a generic "
+                        "deformable model fitted to the first silhouette's height)")
     t.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder")
-    t.add_argument("--init", metavar="TRUTH.csv",
-                   help="poses.csv whose frames 0 and 1 give the initial poses (required for now)")
+    t.add_argument("--init", metavar="FILE|DIR",
+                   help="labels.json (the 15 joints of frames 0 and 1) or a poses.csv whose frames 0 and 1 "
+                        "give the initial poses; with several inputs a folder of NAME.json/NAME.csv "
+                        "(default: labels.json in a frames folder, VIDEO.labels.json beside a video; "
+                        "required for now)")
+    t.add_argument("--masks", metavar="DIR",
+                   help="take the silhouettes from this folder of masks (DIR/NAME/ with several inputs)")
+    t.add_argument("--silhouettes", choices=("auto", "binary", "background"), default="auto",
+                   help="frames are masks, or segment against a median background (default auto: "
+                        "detected from the first frames)")
+    t.add_argument("--save-masks", action="store_true", help="write the masks used to OUT/masks/")
+    t.add_argument("--overlay", choices=("none", "png", "mp4"), default="none",
+                   help="draw the skeleton on the frames: OUT/overlay/*.png or OUT/overlay.mp4 "
+                        "(default none)")
+    t.add_argument("--direction", choices=("auto", "ltr", "rtl"), default="auto",
+                   help="walking direction; a right-to-left walk is mirrored for tracking and mapped back "
+                        "(default auto: from the silhouette's motion)")
+    t.add_argument("--force", action="store_true", help="redo inputs that are already done")
     t.add_argument("--method", choices=("apf", "optimizer"), default="apf",
                    help="MAP search: annealed particle search or Powell optimizer (default apf)")
     t.add_argument("--dynamics", choices=("local", "global"), default="local",
@@ -363,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
     t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--fps", type=_positive_float, metavar="F",
-                   help="frame rate for time_s (default: the database's)")
+                   help="frame rate (default: the video's, else the database's, else 25)")
     t.set_defaults(func=cmd_track)
 
     ev = sub.add_parser("evaluate", parents=[common], help="errors of a track against the true poses",
@@ -373,6 +452,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--truth", required=True, metavar="TRUTH.csv", help="the true poses of the same frames")
     ev.add_argument("--json", action="store_true", help="print JSON, with the per-frame errors")
     ev.set_defaults(func=cmd_evaluate)
+    _add_experiment_commands(sub, common)
     return p
 
 

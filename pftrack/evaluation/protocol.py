@@ -86,9 +86,9 @@ class ExperimentConfig:
     @classmethod
     def quick_config(cls, mocap: str, **over) -> "ExperimentConfig":
         """A run of about a minute: 3 short sequences, small budgets, 3 shapes, 30 fps."""
-        base = dict(mocap=mocap, fps=30.0, n_sequences=3, frames=20, n_shapes=3, particles=100,
-                    layers=3, max_evals=200, apf_budgets=[[40, 2], [100, 3]],
-                    optimizer_budgets=[60, 200], speed_sequences=1, quick=True)
+        base = dict(mocap=mocap, fps=30.0, n_sequences=3, frames=16, n_shapes=3, particles=80,
+                    layers=3, max_evals=150, apf_budgets=[[30, 2], [80, 3]],
+                    optimizer_budgets=[50, 150], speed_sequences=1, quick=True)
         base.update({k: v for k, v in over.items() if v is not None})
         return cls(**base)
 

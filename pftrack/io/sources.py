@@ -10,6 +10,9 @@ holds several inputs: :func:`expand_inputs` lists them.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -21,6 +24,24 @@ from ..errors import ParseError, PftrackError
 from .frames import IMAGE_SUFFIXES, list_frame_files
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".wmv", ".webm", ".ogv")
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence the C-level stderr (FFmpeg's log lines) while OpenCV opens or decodes a video."""
+    try:
+        sys.stderr.flush()
+        fd = os.dup(2)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(fd, 2)
+        os.close(fd)
 
 
 def read_image(path: str | Path) -> np.ndarray:
@@ -89,7 +110,8 @@ class VideoSource:
         return f"{self.path.name}#{t}"
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        cap = cv2.VideoCapture(str(self.path))
+        with _quiet_stderr():
+            cap = cv2.VideoCapture(str(self.path))
         try:
             size, n = None, 0
             while True:
@@ -109,14 +131,16 @@ def open_video(path: str | Path) -> VideoSource:
     p = Path(path)
     if not p.exists():
         raise PftrackError(f"input not found: {p}")
-    cap = cv2.VideoCapture(str(p))
+    with _quiet_stderr():
+        cap = cv2.VideoCapture(str(p))
     try:
         if not cap.isOpened():
             raise ParseError(p, "OpenCV cannot open this video (unknown format or corrupt file)")
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         n = 0
-        while cap.grab():
-            n += 1
+        with _quiet_stderr():
+            while cap.grab():
+                n += 1
     finally:
         cap.release()
     if n == 0:

@@ -33,7 +33,8 @@ from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistance
                                RetrievalIndex, nearest)
 from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
-from .apf import DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, annealed_search
+from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAULT_SHRINK,
+                  annealed_search)
 from .objective import DEFAULT_WEIGHTS, Objective
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 
@@ -53,6 +54,7 @@ class TrackerSettings:
     particles: int = DEFAULT_PARTICLES
     layers: int = DEFAULT_LAYERS
     ess_fraction: float = DEFAULT_ESS_FRACTION
+    diffusion_shrink: float = DEFAULT_SHRINK
     prior_min_std: float = 3.0        # degrees added in quadrature to the static prior
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
@@ -209,7 +211,8 @@ class Tracker:
         if s.method == "apf":
             r = annealed_search(objective, x0, self._proposal_cov(model), rng,
                                 n_particles=s.particles, n_layers=s.layers,
-                                ess_fraction=s.ess_fraction, extra=x0[None])
+                                ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
+                                extra=x0[None])
             return r.state, r.energy, r.std
         step = np.sqrt(np.diag(self._proposal_cov(model)))
         r = optimize_map(objective, x0, step, max_evals=s.max_evals)

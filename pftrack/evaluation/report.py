@@ -1,0 +1,90 @@
+"""``results.md``: the tables of an experiment, generated from its ``results.json``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..fileio import write_text_atomic
+from . import stats
+
+FIGURES = (("fig6ab_angles.png", "True vs estimated joint angles over time (Fig. 6A/B counterpart)"),
+           ("fig6c_pca.png", "True and estimated motion on the first three principal components (Fig. 6C)"),
+           ("fig6d_conditions.png", "Error vs frame, LD/GD x DM/CM (Fig. 6D)"),
+           ("box_methods.png", "Per-sequence errors by condition"),
+           ("speed_accuracy.png", "Speed vs accuracy at several budgets"))
+
+
+def _f(x, nd=2):
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.{nd}f}"
+
+
+def condition_table(results: dict) -> str:
+    rows = ["| condition | n | joint angle error, mean ± sd (median) | virtual angle error | "
+            "frames until failure (mean / frames) | tracked whole sequence | s per frame | "
+            "within ±1σ / ±2σ (apf) |", "|---|---|---|---|---|---|---|---|"]
+    for name, d in results["summary"].items():
+        cal = (f"{_f(100 * d['within_1sigma'], 0)} % / {_f(100 * d['within_2sigma'], 0)} %"
+               if "within_1sigma" in d else "—")
+        rows.append(f"| {name} | {d['n']} | {_f(d['jae_deg_mean'])} ± {_f(d['jae_deg_sd'])} "
+                    f"({_f(d['jae_deg_median'])}) | {_f(d['vae_deg_mean'])} | "
+                    f"{_f(d['frames_until_failure_mean'], 1)} / {_f(d['frames_mean'], 1)} | "
+                    f"{d['tracked_whole_sequence']} of {d['n']} | {_f(d['s_per_frame_mean'], 3)} | {cal} |")
+    return "\n".join(rows) + "\n"
+
+
+def sequence_table(results: dict) -> str:
+    names = [c["name"] for c in results["conditions"]]
+    rows = ["| sequence | frames | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for s in results["sequences"]:
+        rows.append(f"| {s['name']} | {s['frames']} | "
+                    + " | ".join(f"{_f(s['results'][n]['jae_deg'])} ({s['results'][n]['frames_until_failure']})"
+                                 for n in names) + " |")
+    return "\n".join(rows) + "\n\nCells: joint angle error in degrees (frames until failure).\n"
+
+
+def speed_table(results: dict) -> str:
+    pts = results.get("speed_accuracy") or []
+    if not pts:
+        return "(no speed–accuracy sweep in this run)\n"
+    rows = ["| method | budget | n sequences | joint angle error (deg) | s per frame |", "|---|---|---|---|---|"]
+    for p in pts:
+        rows.append(f"| {p['method']} | {p['label']} | {p['n']} | {_f(p['jae_deg'])} | {_f(p['s_per_frame'], 3)} |")
+    return "\n".join(rows) + "\n"
+
+
+def render_markdown(results: dict) -> str:
+    c = results["config"]
+    ts = c["tracker_settings"]
+    lines = [f"# Experiment results ({c['fps']:g} fps{', --quick' if c.get('quick') else ''})", "",
+             f"Generated from `results.json` ({results['created']}), total {_f(results.get('seconds_total') or float('nan'), 0)} s.",
+             "",
+             f"- {len(results['sequences'])} validation sequences (seeded choice, seed {c['seed']}) from "
+             f"{len(c['trials'])} trials × {len(c['shapes'])} shapes; trials never validated (used for tuning): "
+             f"{', '.join(c['excluded_tuning_trials']) or 'none'}.",
+             f"- Each sequence tracked against the database without its trial ({c['db_rows']} rows, "
+             f"{c['db_sequences']} sequences before removal), from its true first two frames; "
+             f"frames capped at {c['frames'] or 'the whole trial'}.",
+             f"- apf {ts['particles']} particles × {ts['layers']} layers; optimizer (Powell) at most "
+             f"{ts['max_evals']} evaluations per frame; weights {ts['weights']}; {c['jobs']} worker process(es) "
+             f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load).",
+             f"- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",
+             "", "## Per condition", "", condition_table(results),
+             "## Statistics (paired over sequences, d = A − B, lower is better)", "",
+             stats.format_table(results["statistics"], metrics=("jae_deg",), markdown=True),
+             "### Other metrics", "",
+             stats.format_table(results["statistics"], metrics=("vae_deg", "frames_until_failure", "s_per_frame"),
+                                markdown=True),
+             "## Speed vs accuracy (LD+DM)", "", speed_table(results),
+             "## Per sequence", "", sequence_table(results), "## Figures", ""]
+    for fn, title in FIGURES:
+        lines.append(f"![{title}]({fn})")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(results: dict, out_dir: str | Path) -> Path:
+    path = Path(out_dir) / "results.md"
+    write_text_atomic(path, render_markdown(results))
+    return path

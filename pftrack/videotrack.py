@@ -1,0 +1,513 @@
+"""The job of ``pftrack track INPUT... --out OUT_DIR``: frames folders and videos to poses.
+
+Per input: silhouettes (:mod:`pftrack.io.silhouettes`, or ``--masks``), the walking
+direction, the body model and the motion database (given, or the embedded
+defaults), the two initial poses (``--init``), tracking, and the outputs
+``poses.csv``, ``poses.json``, ``angles.png``, optional overlays and ``run.json``
+(written last: an input whose ``run.json`` holds the same job key is done and is
+skipped on a re-run unless ``force``). A batch writes ``OUT_DIR/summary.json``.
+
+Mirroring convention
+--------------------
+The database walks toward +x. When the silhouette's centroid moves toward -x over
+the first frames (or ``direction="rtl"``), every mask is flipped left-right for
+tracking (``x' = W - 1 - x``, W the frame width) and the given initial poses with
+it (joints ``x' = W - 1 - x``; angles ``a' = -a``; root ``x' = W - 1 - x``). The
+track is mapped back the same way, so ``poses.csv`` is in the input's pixels and
+its angles follow the image convention of ``DESIGN.md`` (positive: child toward
++x of the image). Left/right labels are never swapped: they stay the subject's
+labels as given by ``--init``.
+
+Labels file (``--init labels.json``)
+------------------------------------
+``{"frames": [{"joints": {"root": [x, y], ..., "r_wrist": [x, y]}}, {"joints": {...}}]}``:
+the 15 joints (``pftrack.pose.JOINTS``) of frames 0 and 1 in input pixels, y down
+(a joint list of 15 ``[x, y]`` in ``JOINTS`` order is accepted too). A ``poses.csv``
+whose frames 0 and 1 are complete is accepted as well.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from .angles import wrap_deg
+from .errors import ParseError, PftrackError
+from .fileio import atomic_path, write_text_atomic
+from .pose import BONES, JOINTS, N_BONES, N_DOF, angles_from_joints, pack_state
+
+INIT_FRAMES = 2
+DIRECTION_FRAMES = 10
+DEFAULT_FPS = 25.0
+DEFAULT_DB = {"walks": 20, "seconds": 4.0, "shapes": 15, "seed": 0}
+BODY_WALK_SEED = (0, 7)
+MODEL_KINDS = ("deformable", "cardboard")
+
+
+@dataclass
+class TrackOptions:
+    """Settings of a ``pftrack track`` run shared by all its inputs."""
+
+    db: str | None = None
+    body: str | None = None
+    init: str | None = None
+    masks: str | None = None
+    save_masks: bool = False
+    overlay: str = "none"            # none, png, mp4
+    fps: float | None = None
+    segmentation: str = "auto"       # auto, binary, background
+    direction: str = "auto"          # auto, ltr, rtl
+    settings: dict = field(default_factory=dict)
+    seed: int = 0
+    model_kind: str | None = None
+    force: bool = False
+    argv: list | None = None
+
+
+# -- initial poses ---------------------------------------------------------------------------------
+
+def _joints_entry(path, k, j) -> np.ndarray:
+    where = f"frame {k}"
+    if isinstance(j, dict) and "joints" in j:
+        j = j["joints"]
+    if isinstance(j, dict):
+        unknown = sorted(set(j) - set(JOINTS))
+        if unknown:
+            raise ParseError(path, f"{where}: unknown joint name(s) {', '.join(map(repr, unknown[:3]))}")
+        missing = [n for n in JOINTS if n not in j]
+        if missing:
+            raise ParseError(path, f"{where}: missing joint(s) {', '.join(missing[:4])}"
+                                   f"{' ...' if len(missing) > 4 else ''} (all 15 of {', '.join(JOINTS)})")
+        items = [(n, j[n]) for n in JOINTS]
+    elif isinstance(j, list) and len(j) == len(JOINTS):
+        items = list(zip(JOINTS, j))
+    else:
+        raise ParseError(path, f"{where}: expected 'joints': an object joint name -> [x, y] "
+                               f"or a list of 15 [x, y]")
+    out = np.empty((len(JOINTS), 2))
+    for i, (n, v) in enumerate(items):
+        ok = (isinstance(v, (list, tuple)) and len(v) == 2
+              and all(isinstance(c, (int, float)) and not isinstance(c, bool) and np.isfinite(c) for c in v))
+        if not ok:
+            raise ParseError(path, f"{where}: joint {n}: expected [x, y] with two finite numbers, got {v!r}"[:160])
+        out[i] = v
+    return out
+
+
+def read_labels_json(path: str | Path) -> np.ndarray:
+    """The (2, 15, 2) joints of frames 0 and 1 of a labels file (format in the module doc)."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParseError(path, "file not found") from None
+    except (UnicodeDecodeError, OSError) as e:
+        raise ParseError(path, f"cannot read: {e}") from None
+    except json.JSONDecodeError as e:
+        raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
+    frames = d.get("frames") if isinstance(d, dict) else None
+    if not isinstance(frames, list):
+        raise ParseError(path, "missing field 'frames' (a list of the first two frames, each "
+                               "{\"joints\": {\"root\": [x, y], ...}})")
+    if len(frames) < INIT_FRAMES:
+        raise ParseError(path, f"'frames' has {len(frames)} entr{'y' if len(frames) == 1 else 'ies'}; "
+                               "the joints of frames 0 and 1 are needed")
+    return np.stack([_joints_entry(path, k, frames[k]) for k in range(INIT_FRAMES)])
+
+
+def load_init(path: str | Path) -> np.ndarray:
+    """The (2, 16) initial states in input pixels from a labels JSON or a poses.csv."""
+    from .api import init_states_from_table
+    from .posesio import read_poses_csv
+
+    p = Path(path)
+    if p.suffix.lower() == ".json":
+        angles, _, root = angles_from_joints(read_labels_json(p))
+        return pack_state(angles, root)
+    return init_states_from_table(read_poses_csv(p), p)
+
+
+def mirror_states(states: np.ndarray, width: int) -> np.ndarray:
+    """States of the left-right mirrored image (an involution): angles negated, x' = W - 1 - x."""
+    s = np.array(states, float, copy=True)
+    s[..., :N_BONES] = wrap_deg(-s[..., :N_BONES])
+    s[..., N_BONES] = width - 1 - s[..., N_BONES]
+    return s
+
+
+def mirror_joints(joints: np.ndarray, width: int) -> np.ndarray:
+    j = np.array(joints, float, copy=True)
+    j[..., 0] = width - 1 - j[..., 0]
+    return j
+
+
+def walking_direction(masks, min_shift: float = 2.0) -> str:
+    """``ltr`` or ``rtl`` from the centroid's x motion over the given masks (ltr if unclear)."""
+    xs = [float(np.nonzero(m)[1].mean()) for m in masks if m.any()]
+    if len(xs) >= 2 and xs[-1] - xs[0] < -min_shift:
+        return "rtl"
+    return "ltr"
+
+
+# -- default body model and database -----------------------------------------------------------------
+
+def silhouette_height(mask: np.ndarray) -> float:
+    rows = np.flatnonzero(mask.any(axis=1))
+    return float(rows[-1] - rows[0] + 1) if rows.size else 0.0
+
+
+def default_body(height_px: float, kind: str = "deformable", fps: float = 30.0):
+    """A generic body model: frame 0 of a fixed gait-model walk, the held-out shape, rendered so that
+    its silhouette is ``height_px`` tall (the observed person's)."""
+    from .body.build import build_from_part_masks
+    from .gait.model import load_default_gait_model
+    from .gait.sample import sample_walk
+    from .render.renderer import render_sequence
+    from .render.shapes import holdout_shape
+
+    walk = sample_walk(load_default_gait_model(), 2, fps, np.random.default_rng(list(BODY_WALK_SEED)))
+    shape = holdout_shape()
+    h = float(height_px)
+    for _ in range(2):                      # standing height -> this frame's silhouette height
+        r = render_sequence(walk, shape, height_px=h, parts=True)
+        got = silhouette_height(r.masks[0])
+        h *= height_px / got if got else 1.0
+    return build_from_part_masks({p: m[0] for p, m in r.part_masks.items()}, r.joints2d[0, :15], kind=kind,
+                                 source={"type": "default", "shape": shape.name, "height_px": height_px})
+
+
+def default_database(fps: float, cache_dir: Path, warn=None):
+    """The embedded default database at ``fps`` (sampled from the gait model), cached in ``cache_dir``."""
+    from .database import MotionDatabase, build_database
+    from .render.shapes import default_shapes
+    from .sources import default_motions
+
+    c = DEFAULT_DB
+    path = Path(cache_dir) / f"default_db_{fps:g}fps_{c['walks']}w_{c['shapes']}s_seed{c['seed']}.npz"
+    if path.exists():
+        try:
+            return MotionDatabase.load(path), path
+        except PftrackError:
+            pass                           # a damaged cache is rebuilt
+    if warn:
+        warn(f"building the default motion database at {fps:g} fps (cached in {path.parent})")
+    db = build_database(default_motions(c["walks"], c["seconds"], fps, seed=c["seed"]),
+                        default_shapes()[:c["shapes"]], fps=fps, jobs=2)
+    db.meta.update(source="embedded gait model", seed=c["seed"])
+    with atomic_path(path) as tmp:
+        db.save(tmp)
+    return db, path
+
+
+# -- outputs -------------------------------------------------------------------------------------
+
+_SKELETON_COLOURS = {"torso": (0, 255, 255), "head": (0, 255, 255), "l_": (0, 0, 255), "r_": (255, 128, 0),
+                     "v_": (0, 200, 0)}
+
+
+def draw_skeleton(img: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """The frame (BGR) with the 14 bones of a pose drawn (left red, right blue, virtual green)."""
+    from .pose import BONE_CHILD, BONE_PARENT
+
+    out = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img.copy()
+    if not np.isfinite(joints).all():
+        return out
+    th = max(1, round(out.shape[0] / 150))
+    for b, name in enumerate(BONES):
+        col = next(v for k, v in _SKELETON_COLOURS.items() if name.startswith(k))
+        a, c = joints[BONE_PARENT[b]], joints[BONE_CHILD[b]]
+        cv2.line(out, tuple(int(round(v)) for v in a), tuple(int(round(v)) for v in c), col, th, cv2.LINE_AA)
+    for p in joints:
+        cv2.circle(out, tuple(int(round(v)) for v in p), th + 1, (255, 255, 255), -1, cv2.LINE_AA)
+    return out
+
+
+def plot_angles(path: Path, table) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for b in range(10):
+        axes[0 if b < 2 or b >= 6 else 1].plot(table.time_s, table.angles[:, b], label=BONES[b])
+    axes[0].set_title("torso, head and arms")
+    axes[1].set_title("legs")
+    for ax in axes:
+        ax.set_ylabel("angle (deg)")
+        ax.legend(fontsize=7, ncol=4)
+        ax.grid(alpha=0.3)
+    axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=80)
+    plt.close(fig)
+
+
+def poses_json(table, meta: dict) -> dict:
+    frames = []
+    for k in range(len(table)):
+        def num(v):
+            return None if not np.isfinite(v) else round(float(v), 4)
+        frames.append({
+            "frame": int(table.frame[k]), "time_s": num(table.time_s[k]),
+            "status": table.status[k] if table.status else None,
+            "energy": num(table.energy[k]) if table.energy is not None else None,
+            "angles_deg": {b: num(table.angles[k, i]) for i, b in enumerate(BONES)},
+            "joints": {j: [num(table.joints[k, i, 0]), num(table.joints[k, i, 1])] for i, j in enumerate(JOINTS)},
+            "spread": ([num(v) for v in table.spread[k]] if table.spread is not None else None),
+        })
+    return {"pftrack_poses": 1, "meta": meta, "frames": frames}
+
+
+def _write_png(path: Path, img: np.ndarray) -> None:
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise PftrackError(f"cannot encode {path}")
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(buf.tobytes())
+
+
+# -- one input -----------------------------------------------------------------------------------
+
+def job_key(path: Path, opts: TrackOptions) -> str:
+    d = asdict(opts)
+    for k in ("force", "argv"):
+        d.pop(k)
+    d["input"] = str(Path(path).resolve())
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def is_done(out_dir: Path, key: str) -> bool:
+    try:
+        return json.loads((Path(out_dir) / "run.json").read_text()).get("job_key") == key
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _init_for(name: str, path: Path, init: str | None, n_inputs: int) -> Path:
+    """The init file of an input: --init FILE (one input), --init DIR/<name>.json|.csv, or beside it."""
+    cands = []
+    if init is not None:
+        ip = Path(init)
+        if ip.is_dir():
+            cands += [ip / f"{name}.json", ip / f"{name}.csv", ip / f"{path.stem}.json", ip / f"{path.stem}.csv"]
+        else:
+            if n_inputs > 1:
+                raise PftrackError("--init FILE gives the poses of one input; with several inputs pass "
+                                   "--init DIR holding <name>.json (or .csv) per input")
+            return ip
+    if path.is_dir():
+        cands += [path / "labels.json"]
+    else:
+        cands += [path.with_suffix(".labels.json"), path.with_suffix(".json")]
+    for c in cands:
+        if c.is_file():
+            return c
+    raise PftrackError("--init TRUTH.csv is required: automatic initialisation is not available yet: "
+                       "pass --init labels.json or a poses.csv")
+
+
+def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inputs: int = 1,
+                cache_dir: Path | None = None, progress: Callable | None = None,
+                warn: Callable | None = None) -> dict:
+    """Track one frames folder or video into ``out_dir``; returns the content of ``run.json``."""
+    from .api import _database_summary, versions
+    from .body import load_model
+    from .database import MotionDatabase
+    from .io.silhouettes import binarize, silhouettes
+    from .io.sources import FolderSource, open_source
+    from .posesio import PoseTable, write_poses_csv
+    from .track.tracker import TrackerSettings, Tracker
+
+    t_start = time.perf_counter()
+    path = Path(path)
+    out_dir = Path(out_dir)
+    source = open_source(path)
+    init_path = _init_for(name, path, opts.init, n_inputs)
+    if len(source) < INIT_FRAMES + 1:
+        raise PftrackError(f"{path} has {len(source)} frame(s); tracking needs at least "
+                           f"{INIT_FRAMES + 1} (two given initial frames and one to track)")
+    init = load_init(init_path)
+    if opts.model_kind is not None and opts.model_kind not in MODEL_KINDS:
+        raise PftrackError(f"unknown body model kind {opts.model_kind!r}")
+    body = None
+    if opts.body:
+        body = load_model(opts.body)
+        if opts.model_kind is not None and body.kind != opts.model_kind:
+            raise PftrackError(f"{opts.body} is a {body.kind} body model but --model {opts.model_kind} was "
+                               f"asked: pass --model {body.kind}, or build a {opts.model_kind} model with "
+                               f"`pftrack body build --model {opts.model_kind}`")
+    db = db_path = None
+    if opts.db:
+        db_path = Path(opts.db)
+        db = MotionDatabase.load(db_path)
+    fps = float(opts.fps or source.fps or (db.fps if db is not None else DEFAULT_FPS))
+    # Silhouettes.
+    if opts.masks:
+        mdir = Path(opts.masks)
+        if n_inputs > 1:
+            mdir = mdir / name
+        msrc = FolderSource(mdir, __import__("pftrack.io.frames", fromlist=["x"]).list_frame_files(mdir))
+        if len(msrc) != len(source):
+            raise PftrackError(f"{mdir} has {len(msrc)} masks but {path} has {len(source)} frames")
+        seg_kind, masks = "masks", (binarize(m) for m in msrc)
+    else:
+        seg_kind, masks = silhouettes(source, opts.segmentation)
+    masks = iter(masks)
+    head = list(itertools.islice(masks, DIRECTION_FRAMES))
+    W = head[0].shape[1]
+    for t in range(INIT_FRAMES):
+        if not head[t].any():
+            raise PftrackError(f"frame {t} ({source.frame_name(t)}) shows no silhouette: "
+                               "the first two frames, whose poses --init gives, must show the person")
+    direction = opts.direction if opts.direction != "auto" else walking_direction(head, max(2.0, 0.005 * W))
+    mirrored = direction == "rtl"
+    h0 = silhouette_height(head[0])
+    if body is None:
+        body = default_body(h0, opts.model_kind or "deformable", fps)
+    elif warn and not 0.75 <= h0 / body.height_px <= 1.33:
+        warn(f"warning: the first frame's silhouette is {h0:g} px tall, the body model "
+             f"{body.height_px:g} px: build the body model at the frames' scale")
+    if db is None:
+        db, db_path = default_database(fps, cache_dir or out_dir / ".cache", warn)
+    elif warn and abs(fps - db.fps) > 1e-6 * db.fps:
+        warn(f"warning: --fps {fps:g} differs from the database's {db.fps:g} fps; "
+             "the local dynamics are learnt at the database's rate")
+
+    mask_dir = out_dir / "masks"
+
+    def stream():
+        for t, m in enumerate(itertools.chain(head, masks)):
+            if opts.save_masks:
+                _write_png(mask_dir / f"{t:06d}.png", m * 255)
+            yield m[:, ::-1] if mirrored else m
+
+    states0 = mirror_states(init, W) if mirrored else init
+    settings = TrackerSettings(**opts.settings)
+    t1 = time.perf_counter()
+    tracker = Tracker(db, body, settings, seed=opts.seed)
+    result = tracker.track(stream(), states0,
+                           progress=(lambda t: progress(t + 1, len(source))) if progress else None)
+    t2 = time.perf_counter()
+    states, joints = result.states, result.joints
+    if mirrored:
+        states, joints = mirror_states(states, W), mirror_joints(joints, W)
+    n = len(states)
+    table = PoseTable(frame=np.arange(n), time_s=np.arange(n) / fps, angles=states[:, :N_BONES],
+                      joints=joints, spread=result.spread, energy=result.energy, status=list(result.status))
+    counts = Counter(result.status)
+    outputs = ["poses.csv", "poses.json", "angles.png", "run.json"]
+    run = {
+        "pftrack_run": 1,
+        "command": opts.argv,
+        "job_key": job_key(path, opts),
+        "inputs": {"name": name, "path": str(path.resolve()), "kind": source.kind, "frames": n,
+                   "first_frame": source.frame_name(0), "last_frame": source.frame_name(n - 1),
+                   "width": int(W), "height": int(head[0].shape[0]),
+                   "frames_dir": str(path.resolve()),
+                   "database": str(Path(db_path).resolve()),
+                   "body": str(Path(opts.body).resolve()) if opts.body else "default",
+                   "init": str(Path(init_path).resolve()),
+                   "masks": str(Path(opts.masks).resolve()) if opts.masks else None},
+        "silhouettes": seg_kind,
+        "direction": direction, "mirrored": mirrored,
+        "mirror_convention": "x' = W - 1 - x for joints and root, angles negated, left/right labels kept",
+        "settings": asdict(settings),
+        "seed": int(opts.seed),
+        "fps": fps,
+        "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px,
+                 "source": "file" if opts.body else "default (fitted to the silhouette height)"},
+        "database": _database_summary(db),
+        "versions": versions(),
+        "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")},
+        "seconds": {"setup": round(t1 - t_start, 4), "tracking": round(t2 - t1, 4),
+                    "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
+        "frame_seconds": [round(float(s), 5) for s in result.seconds],
+        "outputs": outputs,
+    }
+    write_poses_csv(out_dir / "poses.csv", table)
+    meta = {k: run[k] for k in ("inputs", "silhouettes", "direction", "mirrored", "mirror_convention",
+                                "fps", "seed", "settings", "body")}
+    write_text_atomic(out_dir / "poses.json", json.dumps(poses_json(table, meta), indent=1) + "\n")
+    plot_angles(out_dir / "angles.png", table)
+    if opts.overlay != "none":
+        _write_overlays(out_dir, source, joints, opts.overlay, fps)
+        outputs.insert(3, "overlay/" if opts.overlay == "png" else "overlay.mp4")
+    if opts.save_masks:
+        outputs.insert(3, "masks/")
+    run["seconds"]["total"] = round(time.perf_counter() - t_start, 4)
+    write_text_atomic(out_dir / "run.json", json.dumps(run, indent=2) + "\n")
+    return run
+
+
+def _write_overlays(out_dir: Path, source, joints, kind: str, fps: float) -> None:
+    if kind == "png":
+        for t, img in enumerate(source):
+            _write_png(out_dir / "overlay" / f"{t:06d}.png", draw_skeleton(img, joints[t]))
+        return
+    writer = None
+    with atomic_path(out_dir / "overlay.mp4") as tmp:
+        try:
+            for t, img in enumerate(source):
+                frame = draw_skeleton(img, joints[t])
+                if writer is None:
+                    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps,
+                                             (frame.shape[1], frame.shape[0]))
+                writer.write(frame)
+        finally:
+            if writer is not None:
+                writer.release()
+
+
+# -- a batch ---------------------------------------------------------------------------------------
+
+def track_inputs(inputs, out_dir, opts: TrackOptions, progress=None, warn=None, say=None) -> dict:
+    """Track every input (frames folders, videos, collections); write and return ``summary.json``.
+
+    One frames folder or video is written directly in ``out_dir``; several (or a
+    collection folder) under ``out_dir/<name>/``. An input that fails is recorded with
+    its reason and the others go on.
+    """
+    from .io.sources import expand_inputs
+
+    out = Path(out_dir)
+    named = expand_inputs(inputs)
+    single = len(named) == 1 and len(inputs) == 1 and Path(named[0][1]) == Path(inputs[0])
+    entries = []
+    for name, path in named:
+        odir = out if single else out / name
+        entry = {"name": name, "input": str(path), "out": str(odir)}
+        t0 = time.perf_counter()
+        try:
+            key = job_key(path, opts)
+            if not opts.force and is_done(odir, key):
+                entry.update(status="skipped", reason="already done (use --force to redo)")
+                if say:
+                    say(f"{name}: already done, skipped (--force to redo)")
+            else:
+                run = track_input(name, path, odir, opts, n_inputs=len(named), cache_dir=out / ".cache",
+                                  progress=progress, warn=warn)
+                entry.update(status="done", frames=run["inputs"]["frames"],
+                             frames_per_status=run["frames_per_status"], mirrored=run["mirrored"])
+                if say:
+                    st = ", ".join(f"{k} {v}" for k, v in run["frames_per_status"].items() if v)
+                    say(f"{name}: wrote {odir}/poses.csv: {run['inputs']['frames']} frames ({st}), "
+                        f"{run['seconds']['per_frame_mean']:.3f} s per frame")
+        except PftrackError as e:
+            entry.update(status="failed", reason=str(e))
+        entry["seconds"] = round(time.perf_counter() - t0, 3)
+        entries.append(entry)
+    summary = {"pftrack_summary": 1, "command": opts.argv, "inputs": entries,
+               "counts": dict(Counter(e["status"] for e in entries))}
+    if not single or entries[0]["status"] != "failed":
+        write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary
