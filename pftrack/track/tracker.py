@@ -159,7 +159,9 @@ class Tracker:
             self.global_model = global_model or fit_global_ar2(db, noise_min_std=self.settings.dynamics_min_std)
         else:
             self.global_model = global_model
-        self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)  # ~ stature from legs
+        # Body size for the root proposal: 2.2 x leg length (thigh + shin), about the stature;
+        # kept from the lengths so that any body model (with or without height_px) gives it.
+        self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)
 
     # -- the local models ------------------------------------------------------------------
 
