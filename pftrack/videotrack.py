@@ -323,6 +323,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     from .api import _database_summary, versions
     from .body import load_model
     from .database import MotionDatabase
+    from .io.frames import list_frame_files
     from .io.silhouettes import binarize, silhouettes
     from .io.sources import FolderSource, open_source
     from .posesio import PoseTable, write_poses_csv
@@ -356,7 +357,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         mdir = Path(opts.masks)
         if n_inputs > 1:
             mdir = mdir / name
-        msrc = FolderSource(mdir, __import__("pftrack.io.frames", fromlist=["x"]).list_frame_files(mdir))
+        msrc = FolderSource(mdir, list_frame_files(mdir))
         if len(msrc) != len(source):
             raise PftrackError(f"{mdir} has {len(msrc)} masks but {path} has {len(source)} frames")
         seg_kind, masks = "masks", (binarize(m) for m in msrc)

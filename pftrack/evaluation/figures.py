@@ -146,6 +146,9 @@ def fig_box(results: dict, path: Path) -> Path:
     for k, d in enumerate(data):
         ax.scatter(np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d)), d, s=10, color="k", zorder=3)
     ax.set_yscale("log")
+    from matplotlib.ticker import FormatStrFormatter
+    ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
     ax.set_ylabel("per-sequence joint angle error (deg, log scale)")
     ax.grid(alpha=0.3, axis="y")
     from matplotlib.patches import Patch
