@@ -43,7 +43,7 @@ import numpy as np
 from .angles import wrap_deg
 from .errors import ParseError, PftrackError
 from .fileio import atomic_path, write_text_atomic
-from .pose import BONES, JOINTS, N_BONES, N_DOF, angles_from_joints, pack_state
+from .pose import BONES, JOINTS, N_BONES, angles_from_joints, pack_state
 
 INIT_FRAMES = 2
 DIRECTION_FRAMES = 10
