@@ -10,7 +10,6 @@ the local AR(2) fit's 11-frame clips) are the rows beside it.
 from __future__ import annotations
 
 import json
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -20,6 +19,7 @@ import numpy as np
 from .errors import ParseError, PftrackError
 from .features import FEATURE_SIZE, silhouette_feature
 from .fileio import atomic_path
+from .parallel import process_pool
 from .motion3d import Motion3D, resample
 from .pose import N_BONES
 from .sideview import side_motion
@@ -233,7 +233,7 @@ def build_database(motions_cam: Sequence[Motion3D], shapes: Sequence, fps: float
         raise PftrackError("a database needs at least one motion and one body shape")
     pairs = [(m, s) for m in motions_cam for s in shapes]
     if jobs > 1 and len(pairs) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
+        with process_pool(jobs) as ex:
             futs = [ex.submit(_build_one, m, s, fps, height_px) for m, s in pairs]
             built = []
             for k, f in enumerate(futs):

@@ -29,7 +29,6 @@ import os
 import platform
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -37,6 +36,7 @@ import numpy as np
 
 from ..errors import PftrackError
 from ..fileio import write_text_atomic
+from ..parallel import process_pool
 
 FORMAT = "pftrack-experiment"
 FORMAT_VERSION = 1
@@ -290,8 +290,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
                 done.append(run_task(task, db))
                 _log_task(log, done[-1], k + 1, len(tasks))
         else:
-            with ProcessPoolExecutor(max_workers=cfg.jobs, initializer=_init_worker,
-                                     initargs=(db_path, 1)) as ex:
+            with process_pool(cfg.jobs, initializer=_init_worker, initargs=(db_path, 1)) as ex:
                 futs = [ex.submit(run_task, task) for task in tasks]
                 for k, f in enumerate(futs):
                     done.append(f.result())
