@@ -29,7 +29,7 @@ from .evaluation.metrics import (FAILURE_DEG, FAILURE_RUN, frames_until_failure,
                                  per_frame_virtual_error)
 from .fileio import write_text_atomic
 from .io import open_frame_folder, read_mask
-from .pose import N_BONES, N_DOF, pack_state
+from .pose import N_DOF, pack_state
 from .posesio import PoseTable, read_poses_csv, write_poses_csv
 from .render.shapes import default_shapes, holdout_shape
 from .sources import default_motions

@@ -56,3 +56,20 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
+
+
+def read_json(path: str | Path):
+    """Parse a JSON file, refusing a missing, unreadable or malformed one with a ParseError."""
+    import json
+
+    from .errors import ParseError
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParseError(path, "file not found") from None
+    except (UnicodeDecodeError, OSError) as e:
+        raise ParseError(path, f"cannot read: {e}") from None
+    except json.JSONDecodeError as e:
+        raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None

@@ -42,7 +42,7 @@ import numpy as np
 
 from .angles import wrap_deg
 from .errors import ParseError, PftrackError
-from .fileio import atomic_path, write_text_atomic
+from .fileio import atomic_path, read_json, write_text_atomic
 from .pose import BONES, JOINTS, N_BONES, angles_from_joints, pack_state
 
 INIT_FRAMES = 2
@@ -106,14 +106,7 @@ def _joints_entry(path, k, j) -> np.ndarray:
 def read_labels_json(path: str | Path) -> np.ndarray:
     """The (2, 15, 2) joints of frames 0 and 1 of a labels file (format in the module doc)."""
     path = Path(path)
-    try:
-        d = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParseError(path, "file not found") from None
-    except (UnicodeDecodeError, OSError) as e:
-        raise ParseError(path, f"cannot read: {e}") from None
-    except json.JSONDecodeError as e:
-        raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
+    d = read_json(path)
     frames = d.get("frames") if isinstance(d, dict) else None
     if not isinstance(frames, list):
         raise ParseError(path, "missing field 'frames' (a list of the first two frames, each "

@@ -314,7 +314,7 @@ def test_bad_joints_files_give_parse_errors(tmp_path, walk):
     bad(json.dumps({"joints": {**{n: [0, 0] for n in JOINTS}, "neck": ["a", 1]}}), "neck")
     with pytest.raises(ParseError, match="file not found"):
         read_joints_json(tmp_path / "none.json")
-    with pytest.raises(ParseError, match="not an image"):
+    with pytest.raises(ParseError, match="not a readable image"):
         (tmp_path / "m.png").write_text("no png")
         build_from_annotation(tmp_path / "m.png", tmp_path / "none.json")
 

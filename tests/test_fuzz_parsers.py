@@ -38,7 +38,7 @@ from pftrack.mocap.amc import read_amc
 from pftrack.mocap.asf import read_asf
 from pftrack.mocap.bvh import read_bvh
 from pftrack.mocap.load import load_motion, read_trials_csv
-from pftrack.pose import BONES, JOINTS
+from pftrack.pose import JOINTS
 from pftrack.posesio import STATUSES, PoseTable, format_poses_csv, read_poses_csv
 
 FUZZ = settings(max_examples=FUZZ_EXAMPLES, deadline=None, database=None,

@@ -5,7 +5,7 @@ import pytest
 
 from pftrack.angles import angle_diff_deg
 from pftrack.errors import PftrackError
-from pftrack.motion3d import RENDER_JOINT_INDEX as J, Motion3D, resample, segment_lengths
+from pftrack.motion3d import RENDER_JOINT_INDEX as J, resample, segment_lengths
 from pftrack.pose import BONES
 from pftrack.sideview import (resample_side, side_motion, to_camera, walking_direction,
                               walking_speed)

@@ -16,14 +16,13 @@ deformable model resamples it to K points and binds it to the part's two bones
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from ..errors import ParseError, PftrackError
+from ..fileio import read_json
 from ..pose import BONE_CHILD, BONE_INDEX, BONE_PARENT, BONE_TABLE, JOINTS, PARTS, angles_from_joints, pack_state
 from .cardboard import build_cardboard
 from .contours import canonical_contour, chord_extent, largest_contour
@@ -141,24 +140,10 @@ def _height(mask: np.ndarray) -> float:
 # -- from a render folder --------------------------------------------------------------------
 
 def read_mask_png(path: str | Path) -> np.ndarray:
-    """A binary mask from an image file (nonzero, or above mid-grey for 8-bit images, is foreground).
+    """A binary (bool) mask from an image file; see :func:`pftrack.io.images.read_mask`."""
+    from ..io.images import read_mask
 
-    Raises
-    ------
-    ParseError
-        The file is missing or not an image.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise ParseError(path, "file not found")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ParseError(path, "not an image OpenCV can read (expected a PNG mask)")
-    if img.ndim == 3:
-        img = img[..., :3].max(axis=2)
-    # 0/255 masks and 0/1 masks both work; anti-aliased grey edges are cut at mid-grey.
-    thr = 0 if img.max() <= 1 else (np.iinfo(img.dtype).max // 2 if img.dtype.kind == "u" else 0.5)
-    return img > thr
+    return read_mask(path).astype(bool)
 
 
 def build_from_render(render_dir: str | Path, frame: int = 0, kind: str = "deformable",
@@ -241,14 +226,7 @@ def read_joints_json(path: str | Path) -> np.ndarray:
         Naming the file and what is wrong.
     """
     path = Path(path)
-    try:
-        d = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParseError(path, "file not found") from None
-    except (UnicodeDecodeError, OSError) as e:
-        raise ParseError(path, f"cannot read: {e}") from None
-    except json.JSONDecodeError as e:
-        raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
+    d = read_json(path)
     j = d.get("joints") if isinstance(d, dict) else d
     if isinstance(d, dict) and j is None:
         raise ParseError(path, "missing field 'joints' (an object joint name -> [x, y], or a list of 15 [x, y])")

@@ -69,7 +69,7 @@ def render_markdown(results: dict) -> str:
              f"- apf {ts['particles']} particles × {ts['layers']} layers; optimizer (Powell) at most "
              f"{ts['max_evals']} evaluations per frame; weights {ts['weights']}; {c['jobs']} worker process(es) "
              f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load).",
-             f"- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",
+             "- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",
              "", "## Per condition", "", condition_table(results),
              "## Statistics (paired over sequences, d = A − B, lower is better)", "",
              stats.format_table(results["statistics"], metrics=("jae_deg",), markdown=True),

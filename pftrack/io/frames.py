@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-import cv2
 import numpy as np
 
 from ..errors import ParseError, PftrackError
+from .images import read_mask
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _DIGITS = re.compile(r"(\d+)")
@@ -48,34 +48,6 @@ def list_frame_files(folder: str | Path) -> list[Path]:
         raise PftrackError(f"no images in {d} (expected binary masks: "
                            f"{', '.join(s.lstrip('.') for s in IMAGE_SUFFIXES)})")
     return sorted(files, key=lambda p: natural_key(p.name))
-
-
-def read_mask(path: str | Path) -> np.ndarray:
-    """One binary mask (H, W) of dtype uint8 with values 0 and 1.
-
-    Raises
-    ------
-    ParseError
-        The file cannot be read or is not a complete image (e.g. truncated).
-    """
-    path = Path(path)
-    try:
-        data = np.fromfile(path, dtype=np.uint8)
-    except OSError as e:
-        raise ParseError(path, f"cannot read: {e.strerror or e}") from None
-    # imdecode refuses truncated PNG and JPEG data (imread may return half an image).
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if img is None:
-        raise ParseError(path, "not a readable image (truncated or corrupt?)")
-    if img.ndim == 3:
-        img = img[..., :3].max(axis=2) if img.shape[2] >= 3 else img[..., 0]
-    if img.dtype.kind == "u" and img.max() > 1:
-        thr = np.iinfo(img.dtype).max // 2
-    elif img.dtype.kind == "f":
-        thr = 0.5
-    else:
-        thr = 0
-    return (img > thr).astype(np.uint8)
 
 
 @dataclass

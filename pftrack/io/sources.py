@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import ParseError, PftrackError
 from .frames import IMAGE_SUFFIXES, list_frame_files
+from .images import read_image
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".wmv", ".webm", ".ogv")
 
@@ -42,26 +43,6 @@ def _quiet_stderr():
     finally:
         os.dup2(fd, 2)
         os.close(fd)
-
-
-def read_image(path: str | Path) -> np.ndarray:
-    """One image as uint8, (H, W) or (H, W, 3) BGR; refuses unreadable or truncated files."""
-    path = Path(path)
-    try:
-        data = np.fromfile(path, dtype=np.uint8)
-    except OSError as e:
-        raise ParseError(path, f"cannot read: {e.strerror or e}") from None
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if img is None:
-        raise ParseError(path, "not a readable image (truncated or corrupt?)")
-    if img.dtype == np.uint16:
-        img = (img >> 8).astype(np.uint8) if img.max() > 255 else img.astype(np.uint8)
-    elif img.dtype != np.uint8:
-        f = img.astype(float)
-        img = np.clip(f * 255 if f.max() <= 1.0 else f, 0, 255).astype(np.uint8)
-    if img.ndim == 3:
-        img = img[..., :3] if img.shape[2] >= 3 else img[..., 0]
-    return np.ascontiguousarray(img)
 
 
 def _check_size(size, img, where):

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from ..errors import PftrackError
-from ..motion3d import RENDER_JOINT_INDEX as J, RENDER_JOINTS, Motion3D
+from ..motion3d import RENDER_JOINT_INDEX as J, Motion3D
 from ..pose import PARTS
 from . import primitives as prim
 from .shapes import BodyShape, apply_shape

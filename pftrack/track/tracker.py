@@ -23,7 +23,6 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from ..angles import wrap_deg
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..features import silhouette_feature
