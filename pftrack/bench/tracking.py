@@ -73,11 +73,13 @@ def main(argv=None) -> int:
     ap.add_argument("--particles", type=int)
     ap.add_argument("--layers", type=int)
     ap.add_argument("--shrink", type=float, help="apf diffusion shrink per layer")
+    ap.add_argument("--dynamics", choices=["local", "global"])
     ap.add_argument("--ess", type=float, help="apf effective sample size fraction")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     settings = {k: v for k, v in (("particles", a.particles), ("layers", a.layers),
-                                  ("diffusion_shrink", a.shrink), ("ess_fraction", a.ess)) if v is not None}
+                                  ("diffusion_shrink", a.shrink), ("ess_fraction", a.ess),
+                                  ("dynamics", a.dynamics)) if v is not None}
     r = run_tracking_benchmark(a.mocap, a.trial, a.frames, a.repeats, a.db, methods=tuple(a.methods),
                                **settings)
     if a.json:
