@@ -73,3 +73,30 @@ def read_json(path: str | Path):
         raise ParseError(path, f"cannot read: {e}") from None
     except json.JSONDecodeError as e:
         raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
+
+
+def read_text(path: str | Path) -> str:
+    """A text file decoded strictly as UTF-8 (a BOM allowed), with LF line endings.
+
+    CRLF and lone CR become LF, as text mode reads them.
+
+    Raises
+    ------
+    ParseError
+        The file is missing or unreadable, or holds bytes that are not UTF-8
+        (the line of the first bad byte is reported).
+    """
+    from .errors import ParseError
+
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ParseError(path, "file not found") from None
+    except OSError as e:
+        raise ParseError(path, f"cannot read file: {e.strerror or e}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise ParseError(path, f"not a UTF-8 text file (byte 0x{data[e.start]:02x})", line=line) from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParseError
-from .fileio import write_text_atomic
+from .fileio import read_text, write_text_atomic
 from .pose import BONES, JOINTS, N_BONES, forward_kinematics
 
 STATUSES = ("ok", "lost", "reinit", "no_silhouette")
@@ -102,19 +102,7 @@ def read_poses_csv(path: str | Path) -> PoseTable:
         the message names the file and line.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ParseError(path, "file not found") from None
-    except OSError as e:
-        raise ParseError(path, f"cannot read: {e.strerror}") from None
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[:e.start].count(b"\n") + 1
-        raise ParseError(path, f"not UTF-8 text ({e.reason})", line=line) from None
-    # Universal newlines, as text mode reads them (CRLF and lone CR files).
-    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    text = read_text(path)
     try:
         rows = list(csv.reader(io.StringIO(text)))
     except csv.Error as e:  # e.g. an unterminated quote running past the field size limit

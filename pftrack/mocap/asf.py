@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParseError
+from ..fileio import read_text
 
 INCH_M = 0.0254
 # Beyond this a number is taken as corrupt: no joint angle, offset or position
@@ -35,17 +36,8 @@ def read_lines(path: str | Path) -> list[str]:
         If the file cannot be read or holds bytes that are not UTF-8 (the line
         of the first bad byte is reported).
     """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise ParseError(path, f"cannot read file: {e.strerror or e}") from e
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = data[:e.start].count(b"\n") + 1
-        raise ParseError(path, f"not a UTF-8 text file (byte 0x{data[e.start]:02x})", line=line) from e
     # splitlines() would also split on form feeds and other exotic separators; be exact.
-    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    return read_text(path).split("\n")
 
 
 def last_line(lines: list[str]) -> int:
