@@ -160,7 +160,6 @@ def track_folder(frames_dir: str | Path, db_path: str | Path, body_path: str | P
     t1 = time.perf_counter()
     result = tracker.track(checked(), init, progress=on_frame)
     t2 = time.perf_counter()
-    counts = Counter(result.status)
     run = {
         "pftrack_run": 1,
         "command": argv,
@@ -168,6 +167,21 @@ def track_folder(frames_dir: str | Path, db_path: str | Path, body_path: str | P
                    "first_frame": frames.paths[0].name, "last_frame": frames.paths[-1].name,
                    "database": str(Path(db_path).resolve()), "body": str(Path(body_path).resolve()),
                    "init": str(Path(init_path).resolve())},
+        **track_record(result, settings, seed, fps, body, db, t1 - t0, t2 - t1),
+        "outputs": ["poses.csv", "run.json"],
+    }
+    out = Path(out_dir)
+    write_poses_csv(out / "poses.csv", result.to_table(fps))
+    write_text_atomic(out / "run.json", json.dumps(run, indent=2) + "\n")
+    return run
+
+
+def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps: float, body, db,
+                 setup_s: float, tracking_s: float) -> dict:
+    """The ``run.json`` fields every tracking job records: settings, seed, fps, body, database,
+    versions, frames per status and timings."""
+    counts = Counter(result.status)
+    return {
         "settings": asdict(settings),
         "seed": int(seed),
         "fps": fps,
@@ -175,15 +189,10 @@ def track_folder(frames_dir: str | Path, db_path: str | Path, body_path: str | P
         "database": _database_summary(db),
         "versions": versions(),
         "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")},
-        "seconds": {"setup": round(t1 - t0, 4), "tracking": round(t2 - t1, 4),
+        "seconds": {"setup": round(setup_s, 4), "tracking": round(tracking_s, 4),
                     "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
         "frame_seconds": [round(float(s), 5) for s in result.seconds],
-        "outputs": ["poses.csv", "run.json"],
     }
-    out = Path(out_dir)
-    write_poses_csv(out / "poses.csv", result.to_table(fps))
-    write_text_atomic(out / "run.json", json.dumps(run, indent=2) + "\n")
-    return run
 
 
 def _mean(a) -> float | None:

@@ -313,7 +313,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
                 cache_dir: Path | None = None, progress: Callable | None = None,
                 warn: Callable | None = None) -> dict:
     """Track one frames folder or video into ``out_dir``; returns the content of ``run.json``."""
-    from .api import _database_summary, versions
+    from .api import track_record
     from .body import load_model
     from .database import MotionDatabase
     from .io.frames import list_frame_files
@@ -398,7 +398,6 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     n = len(states)
     table = PoseTable(frame=np.arange(n), time_s=np.arange(n) / fps, angles=states[:, :N_BONES],
                       joints=joints, spread=result.spread, energy=result.energy, status=list(result.status))
-    counts = Counter(result.status)
     outputs = ["poses.csv", "poses.json", "angles.png", "run.json"]
     run = {
         "pftrack_run": 1,
@@ -415,19 +414,10 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         "silhouettes": seg_kind,
         "direction": direction, "mirrored": mirrored,
         "mirror_convention": "x' = W - 1 - x for joints and root, angles negated, left/right labels kept",
-        "settings": asdict(settings),
-        "seed": int(opts.seed),
-        "fps": fps,
-        "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px,
-                 "source": "file" if opts.body else "default (fitted to the silhouette height)"},
-        "database": _database_summary(db),
-        "versions": versions(),
-        "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")},
-        "seconds": {"setup": round(t1 - t_start, 4), "tracking": round(t2 - t1, 4),
-                    "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
-        "frame_seconds": [round(float(s), 5) for s in result.seconds],
+        **track_record(result, settings, opts.seed, fps, body, db, t1 - t_start, t2 - t1),
         "outputs": outputs,
     }
+    run["body"]["source"] = "file" if opts.body else "default (fitted to the silhouette height)"
     write_poses_csv(out_dir / "poses.csv", table)
     meta = {k: run[k] for k in ("inputs", "silhouettes", "direction", "mirrored", "mirror_convention",
                                 "fps", "seed", "settings", "body")}
