@@ -387,7 +387,7 @@ def test_bad_json_files(tmp_path):
     path.write_text("[1, 2]")
     with pytest.raises(PftrackError, match="JSON object"):
         shape_from_json(path)
-    with pytest.raises(PftrackError, match="cannot read"):
+    with pytest.raises(PftrackError, match="file not found"):
         shape_from_json(tmp_path / "missing.json")
     with pytest.raises(PftrackError, match="unknown body shape"):
         get_shape("nobody")

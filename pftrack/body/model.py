@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ParseError
-from ..fileio import write_text_atomic
+from ..fileio import read_json, write_text_atomic
 from ..pose import BONES, BONE_INDEX, N_BONES, N_JOINT_ANGLES, PARTS
 
 FORMAT = "pftrack-body-model"
@@ -215,19 +215,7 @@ def load_model(path: str | Path) -> BodyModel:
         file and the field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ParseError(path, "file not found") from None
-    except UnicodeDecodeError as e:
-        raise ParseError(path, f"not UTF-8 text ({e.reason})") from None
-    except OSError as e:
-        raise ParseError(path, f"cannot read: {e.strerror}") from None
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
-    return model_from_dict(d, path)
+    return model_from_dict(read_json(path), path)
 
 
 def _array(path, d: dict, key: str, shape: tuple, what: str) -> np.ndarray:

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PftrackError
-from ..fileio import write_text_atomic
+from ..fileio import read_json, write_text_atomic
 from ..parallel import process_pool
 
 FORMAT = "pftrack-experiment"
@@ -404,10 +404,7 @@ def load_results(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise ParseError(path, "results file not found (run `pftrack experiment` first)")
-    try:
-        r = json.loads(path.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError) as e:
-        raise ParseError(path, f"not a JSON results file ({e})") from None
+    r = read_json(path)
     if not isinstance(r, dict) or r.get("format") != FORMAT:
         raise ParseError(path, "not a pftrack experiment results file")
     if r.get("version") != FORMAT_VERSION:

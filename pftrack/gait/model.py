@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PftrackError
-from ..fileio import write_text_atomic
+from ..fileio import read_json, write_text_atomic
 from ..motion3d import SEGMENTS
 from ..pose import BONES
 
@@ -271,16 +271,7 @@ class GaitModel:
             If the file is missing, not JSON, or not a gait model of this version.
         """
         path = Path(path)
-        try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as e:
-            raise PftrackError(f"cannot read gait model {path}: {e.strerror or e}") from e
-        except UnicodeDecodeError as e:
-            raise PftrackError(f"{path}: not a UTF-8 JSON file ({e.reason} at byte {e.start}); "
-                               "refit the gait model") from e
-        except json.JSONDecodeError as e:
-            raise PftrackError(f"{path}: not valid JSON ({e}); refit the gait model") from e
-        return cls.from_dict(d, source=str(path))
+        return cls.from_dict(read_json(path), source=str(path))
 
 
 def _arr(value, shape: tuple[int, ...], name: str) -> np.ndarray:

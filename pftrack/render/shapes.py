@@ -10,14 +10,14 @@ the motion (like the paper's 15 scanned bodies).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParseError, PftrackError
+from ..errors import PftrackError
+from ..fileio import read_json
 from ..motion3d import SEGMENTS, Motion3D, RENDER_JOINT_INDEX, rescale_segments, segment_lengths
 
 REFERENCE_STATURE_M = 1.75
@@ -287,16 +287,7 @@ def shape_from_json(spec: str | Path | dict) -> BodyShape:
         where, data = "<dict>", spec
     else:
         where = str(spec)
-        try:
-            text = Path(spec).read_text(encoding="utf-8")
-        except OSError as e:
-            raise PftrackError(f"{where}: cannot read body shape spec: {e.strerror or e}") from None
-        except UnicodeDecodeError as e:
-            raise ParseError(where, f"not a UTF-8 JSON file ({e.reason} at byte {e.start})") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ParseError(where, f"not valid JSON: {e.msg}", line=e.lineno) from None
+        data = read_json(spec)
     if not isinstance(data, dict):
         raise PftrackError(f"{where}: a body shape spec must be a JSON object, "
                            f"got {type(data).__name__}")
