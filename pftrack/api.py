@@ -182,7 +182,9 @@ def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps:
     versions, frames per status and timings."""
     counts = Counter(result.status)
     return {
-        "settings": asdict(settings),
+        # The tracker's own copy: defaults it resolved (the body kind's weights) are filled in.
+        "settings": ({k: v for k, v in result.settings.items() if k != "seed"} if result.settings
+                     else asdict(settings)),
         "seed": int(seed),
         "fps": fps,
         "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px},

@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import PftrackError
 
 TUNING_SEQUENCES = (("35_01", "f_average"), ("07_05", "m_heavy"), ("35_29", "m_tall_thin"))
+MODELS = ("deformable", "cardboard")
 
 
 def _sequences(mocap: str, frames: int, fps: float):
@@ -38,16 +39,15 @@ def _sequences(mocap: str, frames: int, fps: float):
             continue
         t = trials[trial]
         cam = to_camera(t.load())
-        out.append(render_validation_sequence(cam, get_shape(shape), fps, n_frames=None)
-                   if frames <= 0 else
-                   render_validation_sequence(cam, get_shape(shape), fps,
-                                              n_frames=frames))
+        out.append(render_validation_sequence(cam, get_shape(shape), fps, kinds=MODELS,
+                                              n_frames=None if frames <= 0 else frames))
     if not out:
         raise PftrackError(f"none of the tuning trials {[s for s, _ in TUNING_SEQUENCES]} is in {mocap}")
     return out
 
 
-def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None) -> dict:
+def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None,
+                      model: str = "deformable") -> dict:
     """Mean joint angle error and seconds per frame of ``settings`` on each sequence."""
     from ..track.tracker import Tracker
     from .metrics import per_frame_joint_error
@@ -55,7 +55,7 @@ def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None
     rows = []
     for seq in sequences:
         n = len(seq) if frames is None else min(frames, len(seq))
-        tr = Tracker(db.without_motion(seq.motion), seq.bodies["deformable"], settings, seed=seed)
+        tr = Tracker(db.without_motion(seq.motion), seq.bodies[model], settings, seed=seed)
         t0 = time.perf_counter()
         res = tr.track(seq.masks[:n], seq.truth[:2])
         dt = (time.perf_counter() - t0) / n
@@ -69,13 +69,17 @@ def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None
 
 SWEEPS = {
     "weights": [(1.0, 1.0, 1.0), (10.0, 1.0, 0.3), (30.0, 1.0, 0.3), (30.0, 1.0, 1.0), (100.0, 1.0, 0.3)],
+    # The cardboard model's E_lik at the true pose is several times the deformable one's (its
+    # trapezoids cannot follow the silhouette), so its likelihood weight is chosen on its own.
+    "cardboard_weights": [(1.0, 1.0, 0.3), (2.0, 1.0, 0.3), (4.0, 1.0, 0.3), (8.0, 1.0, 0.3),
+                          (15.0, 1.0, 0.3), (30.0, 1.0, 0.3)],
     "region_size": [20, 40, 60, 120],
     "particles": [(100, 5), (300, 3), (300, 5), (600, 5), (1000, 5)],
 }
 
 
 def run_tuning(mocap: str, db_path: str | None, frames: int = 60, fps: float = 30.0,
-               sweeps=("weights", "region_size", "particles"), out=print) -> dict:
+               sweeps=("weights", "region_size", "particles", "cardboard_weights"), out=print) -> dict:
     """Run the sweeps; returns every figure (and prints a line per setting)."""
     from ..database import MotionDatabase, build_database
     from ..render.shapes import default_shapes
@@ -90,11 +94,14 @@ def run_tuning(mocap: str, db_path: str | None, frames: int = 60, fps: float = 3
     for sweep in sweeps:
         results[sweep] = []
         for value in SWEEPS[sweep]:
+            model = "deformable"
             if sweep == "particles":
                 s = replace(base, particles=value[0], layers=value[1])
+            elif sweep == "cardboard_weights":
+                s, model = replace(base, weights=value), "cardboard"
             else:
                 s = replace(base, **{sweep: value})
-            r = evaluate_settings(db, seqs, s, frames=frames)
+            r = evaluate_settings(db, seqs, s, frames=frames, model=model)
             results[sweep].append({"value": value, **r})
             per = ", ".join(f"{x['sequence']} {x['jae']:.2f}" for x in r["rows"])
             out(f"{sweep}={value}: mean JAE {r['mean_jae']:.2f} deg, "

@@ -12,6 +12,15 @@ from ..pose import N_JOINT_ANGLES
 
 # Weights chosen on training data only (see docs/tracking.md for the procedure and figures).
 DEFAULT_WEIGHTS = (30.0, 1.0, 0.3)
+# The cardboard model's E_lik at the true pose is about ten times the deformable one's (rigid
+# trapezoids cannot follow the silhouette), so the same a would drown the priors: its a is
+# chosen on the same training sequences by the ``cardboard_weights`` sweep of the tuning command.
+CARDBOARD_WEIGHTS = (4.0, 1.0, 0.3)
+
+
+def default_weights(kind: str) -> tuple[float, float, float]:
+    """The default (a, b, c) for a body model kind (``deformable`` or ``cardboard``)."""
+    return CARDBOARD_WEIGHTS if kind == "cardboard" else DEFAULT_WEIGHTS
 
 
 @dataclass
