@@ -11,9 +11,7 @@ commands, usable from Python too; the CLI only parses arguments and prints.
 
 from __future__ import annotations
 
-import json
 import platform
-import time
 from collections import Counter
 from dataclasses import asdict
 from pathlib import Path
@@ -27,7 +25,6 @@ from .database import MotionDatabase, build_database
 from .errors import ParseError, PftrackError
 from .evaluation.metrics import (FAILURE_DEG, FAILURE_RUN, frames_until_failure, per_frame_joint_error,
                                  per_frame_virtual_error)
-from .fileio import write_text_atomic
 from .io import open_frame_folder, read_mask
 from .pose import N_DOF, pack_state
 from .posesio import PoseTable, read_poses_csv, write_poses_csv
@@ -44,7 +41,6 @@ __all__ = [
 ]
 
 INIT_FRAMES = 2
-MODEL_KINDS = ("deformable", "cardboard")
 
 
 def versions() -> dict:
@@ -84,33 +80,24 @@ def _database_summary(db: MotionDatabase) -> dict:
             "source": db.meta.get("source")}
 
 
-def _checked_frames(frames, n_init: int = INIT_FRAMES):
-    """The masks of ``frames``, refusing empty initial frames (their poses are given)."""
-    for t, m in enumerate(frames):
-        if t < n_init and not m.any():
-            raise PftrackError(f"frame {t} ({frames.paths[t].name}) shows no silhouette: "
-                               "the first two frames, whose poses --init gives, must show the person")
-        yield m
-
-
-def track_folder(frames_dir: str | Path, db_path: str | Path, body_path: str | Path,
-                 out_dir: str | Path, init_path: str | Path | None, settings: TrackerSettings | None = None,
-                 seed: int = 0, model_kind: str | None = None, fps: float | None = None,
-                 progress: Callable[[int, int], None] | None = None, warn: Callable[[str], None] | None = None,
-                 argv: list[str] | None = None) -> dict:
-    """Track a folder of silhouette masks and write ``out_dir/poses.csv`` and ``out_dir/run.json``.
+def track_folder(frames_dir: str | Path, db_path: str | Path | None = None, body_path: str | Path | None = None,
+                 out_dir: str | Path = "track_out", init_path: str | Path | None = None,
+                 settings: TrackerSettings | None = None, seed: int = 0, model_kind: str | None = None,
+                 fps: float | None = None, progress: Callable[[int, int], None] | None = None,
+                 warn: Callable[[str], None] | None = None, argv: list[str] | None = None) -> dict:
+    """Track one frames folder (or video) exactly as ``pftrack track`` does; write its outputs to ``out_dir``.
 
     Parameters
     ----------
-    frames_dir : folder of PNG/JPEG/BMP/TIFF masks, tracked in natural sort order
-    db_path : motion database ``.npz`` (``pftrack db build``)
-    body_path : body model JSON (``pftrack body build``), in the frames' pixel scale
-    out_dir : output folder (created; nothing is written unless the whole run succeeds)
-    init_path : ``poses.csv`` whose frames 0 and 1 give the initial states (required for now)
+    frames_dir : folder of frames (masks or plain images, natural sort order) or a video file
+    db_path : motion database ``.npz`` (``pftrack db build``); None: the embedded default
+    body_path : body model JSON (``pftrack body build``); None: a generic model fitted to the silhouette
+    out_dir : output folder (``poses.csv``, ``poses.json``, ``angles.png``, ``run.json``)
+    init_path : labels JSON or ``poses.csv`` giving frames 0 and 1; None: automatic initialisation
     settings : TrackerSettings (defaults if None)
     seed : seed of the tracker's Generator
     model_kind : "deformable" or "cardboard"; must match the body file (None: the file's kind)
-    fps : frame rate for ``time_s`` (default: the database's)
+    fps : frame rate (default: the video's, else the database's, else 25)
     progress : called as ``progress(done, total)`` after each frame
     warn : called with warnings (e.g. a body model of another scale than the frames)
 
@@ -119,61 +106,15 @@ def track_folder(frames_dir: str | Path, db_path: str | Path, body_path: str | P
     dict
         The content of ``run.json``.
     """
-    settings = settings or TrackerSettings()
-    frames = open_frame_folder(frames_dir)
-    if init_path is None:
-        raise PftrackError("--init TRUTH.csv is required: give the poses of the first two frames in a "
-                           "poses.csv file (automatic initialisation is not available yet)")
-    if len(frames) < INIT_FRAMES + 1:
-        raise PftrackError(f"{frames_dir} has {len(frames)} image(s); tracking needs at least "
-                           f"{INIT_FRAMES + 1} (two given initial frames and one to track)")
-    init = init_states_from_table(read_poses_csv(init_path), init_path)
-    body = load_model(body_path)
-    if model_kind is not None and model_kind not in MODEL_KINDS:
-        raise PftrackError(f"unknown body model kind {model_kind!r} (choose {', '.join(MODEL_KINDS)})")
-    if model_kind is not None and body.kind != model_kind:
-        raise PftrackError(f"{body_path} is a {body.kind} body model but --model {model_kind} was asked: "
-                           f"pass --model {body.kind}, or build a {model_kind} model with "
-                           f"`pftrack body build --model {model_kind}`")
-    db = MotionDatabase.load(db_path)
-    fps = float(fps) if fps is not None else float(db.fps)
-    if warn and abs(fps - db.fps) > 1e-6 * db.fps:
-        warn(f"warning: --fps {fps:g} differs from the database's {db.fps:g} fps; "
-             "the local dynamics are learnt at the database's rate")
+    from .videotrack import TrackOptions, track_input
 
-    def checked():
-        for t, m in enumerate(_checked_frames(frames)):
-            if t == 0 and warn:
-                rows = np.flatnonzero(m.any(axis=1))
-                h = float(rows[-1] - rows[0] + 1) if rows.size else 0.0
-                if h and not 0.75 <= h / body.height_px <= 1.33:
-                    warn(f"warning: the first frame's silhouette is {h:g} px tall, the body model "
-                         f"{body.height_px:g} px: build the body model at the frames' scale")
-            yield m
-
-    def on_frame(t):
-        if progress:
-            progress(t + 1, len(frames))
-
-    t0 = time.perf_counter()
-    tracker = Tracker(db, body, settings, seed=seed)
-    t1 = time.perf_counter()
-    result = tracker.track(checked(), init, progress=on_frame)
-    t2 = time.perf_counter()
-    run = {
-        "pftrack_run": 1,
-        "command": argv,
-        "inputs": {"frames_dir": str(Path(frames_dir).resolve()), "frames": len(frames),
-                   "first_frame": frames.paths[0].name, "last_frame": frames.paths[-1].name,
-                   "database": str(Path(db_path).resolve()), "body": str(Path(body_path).resolve()),
-                   "init": str(Path(init_path).resolve())},
-        **track_record(result, settings, seed, fps, body, db, t1 - t0, t2 - t1),
-        "outputs": ["poses.csv", "run.json"],
-    }
-    out = Path(out_dir)
-    write_poses_csv(out / "poses.csv", result.to_table(fps))
-    write_text_atomic(out / "run.json", json.dumps(run, indent=2) + "\n")
-    return run
+    opts = TrackOptions(db=None if db_path is None else str(db_path),
+                        body=None if body_path is None else str(body_path),
+                        init=None if init_path is None else str(init_path),
+                        fps=fps, settings=asdict(settings or TrackerSettings()), seed=int(seed),
+                        model_kind=model_kind, argv=argv)
+    path = Path(frames_dir)
+    return track_input(path.stem, path, Path(out_dir), opts, progress=progress, warn=warn)
 
 
 def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps: float, body, db,

@@ -16,6 +16,7 @@ from . import __version__
 from .errors import PftrackError
 
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
 
 
 def _positive_float(s: str) -> float:
@@ -146,10 +147,14 @@ def _default_gait_path() -> Path:
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
-    r = run_demo(args.out, n_frames=args.frames, seed=args.seed)
-    print(f"demo: {r['frames']} frames of a held-out walk (shape {r['shape']}), joint angle error "
-          f"{r['joint_angle_error_deg']:.2f} deg, {r['frames_tracked_per_second']:.1f} frames/s; "
-          f"poses in {args.out}/poses.csv")
+    r = run_demo(args.out, n_frames=args.frames, seed=args.seed, warn=lambda m: _say(args, m))
+    swap = "" if r["left_right"] == "as the truth" else (
+        f" (left and right came out swapped: {r['joint_angle_error_up_to_left_right_deg']:.2f} deg "
+        "against the swapped truth)")
+    print(f"demo: {r['frames']} frames of a held-out walk (shape {r['shape']}), automatic initialisation, "
+          f"joint angle error {r['joint_angle_error_deg']:.2f} deg{swap}, "
+          f"{r['frames_tracked_per_second']:.1f} frames/s; poses in {Path(args.out) / 'poses.csv'}, "
+          f"report in {Path(args.out) / 'report.json'}")
     return 0
 
 
@@ -186,20 +191,10 @@ def cmd_bench_likelihood(args) -> int:
 
 # -- track -----------------------------------------------------------------------------------
 
-def _progress_printer(args):
-    """A one-line progress counter on stderr, only when stderr is a terminal and not --quiet."""
-    if getattr(args, "quiet", False) or not sys.stderr.isatty():
-        return None
-
-    def show(done, total):
-        print(f"\rtracking frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr,
-              flush=True)
-    return show
-
-
 def cmd_track(args) -> int:
     from .track.tracker import TrackerSettings
-    from .videotrack import TrackOptions, track_inputs
+    from .progress import for_cli
+    from .videotrack import Interrupted, TrackOptions, track_inputs
 
     kw = {"method": args.method, "dynamics": args.dynamics}
     if args.particles is not None:
@@ -211,8 +206,19 @@ def cmd_track(args) -> int:
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
                         segmentation=args.silhouettes, direction=args.direction, settings=kw,
                         seed=args.seed, model_kind=args.model, force=args.force, argv=sys.argv[1:])
-    summary = track_inputs(args.inputs, args.out, opts, progress=_progress_printer(args),
-                           warn=lambda m: _say(args, m), say=lambda m: _say(args, m))
+    if args.jobs > 1 and args.dask:
+        raise PftrackError("--jobs and --dask exclude each other: the Dask workers decide the parallelism")
+    try:
+        summary = track_inputs(args.inputs, args.out, opts, progress=for_cli(args.quiet, args.verbose),
+                               warn=lambda m: _say(args, m), say=lambda m: _say(args, m),
+                               jobs=args.jobs, dask=args.dask)
+    except Interrupted as e:
+        c = e.summary.get("counts", {})
+        done = c.get("done", 0) + c.get("skipped", 0)
+        where = f"; {Path(args.out) / 'summary.json'} lists them" if e.summary else ""
+        print(f"pftrack: interrupted: {done} of {len(e.summary.get('inputs', [])) or '?'} inputs done{where}; "
+              "run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
     failed = [e for e in summary["inputs"] if e["status"] == "failed"]
     if len(summary["inputs"]) == 1 and failed:
         raise PftrackError(failed[0]["reason"])
@@ -266,9 +272,12 @@ def cmd_compare(args) -> int:
 
 def _add_experiment_commands(sub, common) -> None:
     x = sub.add_parser("experiment", parents=[common], help="run the paper's validation protocol (Sec. 3)",
-                       description="Track seeded validation sequences (trials x body shapes, each against the "
-                                   "database without its trial) under LD/GD x DM/CM x apf/optimizer; writes "
-                                   "OUT/results.json, OUT/results.md and the figures.")
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Run the paper's validation protocol (its Section 3) on mocap trials.\n\n"
+                                   "Tracks seeded validation sequences (trials x body shapes, each against the\n"
+                                   "database without its trial) under LD/GD x DM/CM x apf/optimizer and writes\n"
+                                   "OUT/results.json, OUT/results.md and the figures.",
+                       epilog="example:\n  pftrack experiment --mocap ../shared/data/cmu --quick --out exp_quick")
     x.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF)")
     x.add_argument("--out", required=True, metavar="DIR", help="output folder")
     x.add_argument("--fps", type=int, choices=(120, 30), default=30,
@@ -287,7 +296,12 @@ def _add_experiment_commands(sub, common) -> None:
     x.add_argument("--speed-sequences", type=int, metavar="N",
                    help="sequences of the speed-accuracy sweep (default 3; 0 skips it)")
     x.set_defaults(func=cmd_experiment)
-    c = sub.add_parser("compare", parents=[common], help="print the statistics table of an experiment")
+    c = sub.add_parser("compare", parents=[common], help="print the statistics table of an experiment",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Print the paired statistics of the conditions of an experiment's "
+                                   "results.json.",
+                       epilog="example:\n  pftrack compare --results exp_quick/results.json --metric jae_deg "
+                              "s_per_frame")
     c.add_argument("--results", required=True, metavar="results.json", help="written by `pftrack experiment`")
     c.add_argument("--metric", nargs="+", default=["jae_deg"],
                    choices=("jae_deg", "vae_deg", "frames_until_failure", "s_per_frame"),
@@ -299,9 +313,11 @@ def _add_experiment_commands(sub, common) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="pftrack",
-        description="Track the 2D pose of a walking person in side-view video "
-                    "(local models of Wang et al., annealed particle search).")
+        prog="pftrack", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Track the 2D pose of a walking person in side-view video.\n\n"
+                    "The local models of Wang, Deng, Qiu, Xia and Wang (ICIP 2009) with an annealed\n"
+                    "particle search; `pftrack COMMAND --help` describes each command.",
+        epilog="example:\n  pftrack demo --out demo_out")
     p.add_argument("--version", action="version", version=f"pftrack {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -314,10 +330,21 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    db = sub.add_parser("db", parents=[common], help="build or inspect a motion database")
+    db = sub.add_parser("db", parents=[common], help="build or inspect a motion database",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Build or inspect a motion database of rendered walks (poses and silhouette "
+                                    "features).",
+                        epilog="example:\n  pftrack db build --default --fps 30 --out default30.npz")
     dbs = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND")
     dbs.required = True
-    b = dbs.add_parser("build", parents=[common], help="build a motion database from mocap or the embedded gait model")
+    b = dbs.add_parser("build", parents=[common], help="build a motion database from mocap or the embedded gait model",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Build a motion database from mocap folders or from the embedded gait model.\n\n"
+                                   "Every motion is resampled to --fps and rendered with every body shape; each\n"
+                                   "row holds the 14 side-view bone angles, the root and the 150-bin silhouette\n"
+                                   "feature (file format: docs/formats.md).",
+                       epilog="example:\n  pftrack db build --mocap ../shared/data/cmu --fps 30 --exclude 35_10 "
+                              "--out cmu30.npz")
     src = b.add_mutually_exclusive_group(required=True)
     src.add_argument("--mocap", nargs="+", metavar="DIR", help="mocap folder(s) (trials.csv, AMC+ASF, BVH)")
     src.add_argument("--default", action="store_true", help="sample walks from the embedded gait model")
@@ -335,11 +362,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=_positive_float, default=4.0, help="--default: seconds per walk (default 4)")
     b.add_argument("--seed", type=int, default=0, help="--default: random seed (default 0)")
     b.set_defaults(func=cmd_db_build)
-    i = dbs.add_parser("info", parents=[common], help="describe a motion database file")
+    i = dbs.add_parser("info", parents=[common], help="describe a motion database file",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Print the size, body shapes, frame rate and build settings of a database as "
+                                   "JSON.",
+                       epilog="example:\n  pftrack db info cmu30.npz")
     i.add_argument("db", metavar="DB.npz")
     i.set_defaults(func=cmd_db_info)
 
-    r = sub.add_parser("render", parents=[common], help="render a mocap trial as binary silhouettes with true poses")
+    r = sub.add_parser("render", parents=[common], help="render a mocap trial as binary silhouettes with true poses",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Render a mocap trial as binary silhouettes with its true poses.\n\n"
+                                   "Writes OUT/frames/*.png, OUT/truth.csv (the poses.csv format), OUT/meta.json\n"
+                                   "and, with --parts, the per-part masks OUT/parts/PART/*.png.",
+                       epilog="example:\n  pftrack render --motion 07_01.amc --asf 07.asf --fps 30 --parts "
+                              "--out render_07_01")
     r.add_argument("--motion", required=True, metavar="FILE", help=".amc (with --asf) or .bvh file")
     r.add_argument("--asf", metavar="FILE", help="ASF skeleton of an .amc motion")
     r.add_argument("--source-fps", type=_positive_float, metavar="F",
@@ -354,25 +391,49 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, metavar="DIR", help="output folder")
     r.set_defaults(func=cmd_render)
 
-    d = sub.add_parser("demo", parents=[common], help="the main job on the embedded default (no data needed)")
+    d = sub.add_parser("demo", parents=[common], help="the main job on the embedded default (no data needed)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Track a held-out walk of the embedded gait model and print its joint angle "
+                                   "error.\n\n"
+                                   "Needs no data: a gait-model walk rendered with the held-out body shape\n"
+                                   "into DIR/frames (its true poses in DIR/truth.csv) is tracked exactly as\n"
+                                   "`pftrack track DIR/frames --out DIR` tracks it (automatic initialisation,\n"
+                                   "default body model and database); the outputs of pftrack track and\n"
+                                   "DIR/report.json (errors against the truth, frames per second) go to --out.",
+                       epilog="example:\n  pftrack demo --out demo_out --frames 60")
     d.add_argument("--out", default="pftrack_demo", metavar="DIR", help="output folder (default pftrack_demo)")
     d.add_argument("--frames", type=_positive_int, default=90, metavar="N", help="frames to render (default 90)")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     d.set_defaults(func=cmd_demo)
 
-    g = sub.add_parser("gait", parents=[common], help="the embedded generative gait model")
+    g = sub.add_parser("gait", parents=[common], help="the embedded generative gait model",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Refit the embedded generative gait model (docs/gait_model.md).",
+                       epilog="example:\n  pftrack gait fit --mocap ../shared/data/cmu --out gait_model.json")
     gs = g.add_subparsers(dest="gait_command", metavar="SUBCOMMAND")
     gs.required = True
-    gf = gs.add_parser("fit", parents=[common], help="fit the gait model from mocap trials")
+    gf = gs.add_parser("fit", parents=[common], help="fit the gait model from mocap trials",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Fit the gait model to mocap walking trials and write its coefficients as "
+                                   "JSON.\n\nWithout --out it replaces the package's own gait_model.json.",
+                       epilog="example:\n  pftrack gait fit --mocap ../shared/data/cmu --out gait_model.json")
     gf.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF, BVH)")
     gf.add_argument("--out", metavar="FILE", help="output JSON (default: the package's gait_model.json)")
     gf.set_defaults(func=cmd_gait_fit)
 
-    bo = sub.add_parser("body", parents=[common], help="build body models (deformable or cardboard)")
+    bo = sub.add_parser("body", parents=[common], help="build body models (deformable or cardboard)",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Build the body model of the tracked person (deformable or cardboard).",
+                        epilog="example:\n  pftrack body build --from-render render_07_01 --frame 0 --out body.json")
     bos = bo.add_subparsers(dest="body_command", metavar="SUBCOMMAND")
     bos.required = True
     bb = bos.add_parser("build", parents=[common],
-                        help="build a body model from a rendered frame or an annotated real frame")
+                        help="build a body model from a rendered frame or an annotated real frame",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Build a body model from a rendered frame or from an annotated real frame.\n\n"
+                                    "--from-render takes a folder of `pftrack render --parts`; --mask and --joints\n"
+                                    "a real frame's silhouette and its 15 joints (docs/body_models.md).",
+                        epilog="example:\n  pftrack body build --from-render render_07_01 --frame 0 --out body.json")
     bsrc = bb.add_mutually_exclusive_group(required=True)
     bsrc.add_argument("--from-render", metavar="DIR", help="render folder written by `pftrack render --parts`")
     bsrc.add_argument("--mask", metavar="M.png", help="silhouette of a real frame (with --joints)")
@@ -385,10 +446,18 @@ def build_parser() -> argparse.ArgumentParser:
     bb.add_argument("--out", required=True, metavar="BODY.json", help="output body model file")
     bb.set_defaults(func=cmd_body_build)
 
-    be = sub.add_parser("bench", parents=[common], help="benchmarks (print numbers, optionally JSON)")
+    be = sub.add_parser("bench", parents=[common], help="benchmarks (print numbers, optionally JSON)",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Benchmarks that print measured numbers (JSON with --json).",
+                        epilog="example:\n  pftrack bench likelihood --particles 500 --repeats 3")
     bes = be.add_subparsers(dest="bench_command", metavar="SUBCOMMAND")
     bes.required = True
-    bl = bes.add_parser("likelihood", parents=[common], help="particles per second of the silhouette likelihood")
+    bl = bes.add_parser("likelihood", parents=[common], help="particles per second of the silhouette likelihood",
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Measure how many particles per second the silhouette likelihood scores.\n\n"
+                                    "Compares the numba kernel on all threads and on one thread with a per-particle\n"
+                                    "OpenCV and NumPy loop (docs/performance.md).",
+                        epilog="example:\n  pftrack bench likelihood --particles 500 --repeats 3 --json")
     bl.add_argument("--particles", type=_positive_int, default=2000, metavar="N",
                     help="particles per timed run (default 2000)")
     bl.add_argument("--repeats", type=_positive_int, default=5, metavar="R",
@@ -397,14 +466,18 @@ def build_parser() -> argparse.ArgumentParser:
     bl.set_defaults(func=cmd_bench_likelihood)
 
     t = sub.add_parser("track", parents=[common], help="track the 2D pose in frames folders and videos",
-                       description="Track the 2D pose of a walking person in each INPUT: a folder of frames "
-                                   "(PNG/JPEG/BMP/TIFF, natural sort order: frame10 after frame9), a video "
-                                   "file OpenCV can read, or a folder holding several of these. Frames that "
-                                   "are binary masks are used as they are, others are segmented against a "
-                                   "median background. One input writes OUT_DIR/poses.csv, poses.json, "
-                                   "angles.png and run.json; several write them under OUT_DIR/NAME/, and "
-                                   "OUT_DIR/summary.json lists each input as done, skipped or failed. "
-                                   "Finished inputs are skipped on a re-run (--force to redo).")
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="example:\n  pftrack track r35_10/frames --db cmu30.npz --body body.json "
+                              "--init r35_10/truth.csv --out track35_10",
+                       description="Track the 2D pose of a walking person in frames folders and videos.\n\n"
+                                   "Each INPUT is a folder of frames (PNG/JPEG/BMP/TIFF, natural sort order:\n"
+                                   "frame10 after frame9), a video file OpenCV can read, or a folder holding\n"
+                                   "several of these. Frames that are binary masks are used as they are, others\n"
+                                   "are segmented against a median background. One input writes\n"
+                                   "OUT_DIR/poses.csv, poses.json, angles.png and run.json; several write them\n"
+                                   "under OUT_DIR/NAME/, and OUT_DIR/summary.json lists each input as done,\n"
+                                   "skipped or failed. Finished inputs are skipped on a re-run (--force to\n"
+                                   "redo). File formats: docs/formats.md.")
     t.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="frames folder, video file, or a folder of those")
     t.add_argument("--db", metavar="DB.npz",
@@ -414,20 +487,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="body model in the frames' pixel scale (`pftrack body build`; default: a generic "
                         "deformable model fitted to the first silhouette's height)")
     t.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder")
-    t.add_argument("--init", metavar="FILE|DIR",
-                   help="labels.json (the 15 joints of frames 0 and 1) or a poses.csv whose frames 0 and 1 "
-                        "give the initial poses; with several inputs a folder of NAME.json/NAME.csv "
-                        "(default: labels.json in a frames folder, VIDEO.labels.json beside a video; "
-                        "required for now)")
+    t.add_argument("--init", metavar="auto|FILE|DIR", default="auto",
+                   help="the poses of frames 0 and 1: auto (the default) finds them from the first "
+                        "silhouettes and the motion database (left and right may come out swapped: a "
+                        "binary silhouette cannot tell them apart); or labels.json (the 15 joints of "
+                        "frames 0 and 1) or a poses.csv whose frames 0 and 1 give them; with several "
+                        "inputs a folder of NAME.json/NAME.csv")
     t.add_argument("--masks", metavar="DIR",
                    help="take the silhouettes from this folder of masks (DIR/NAME/ with several inputs)")
-    t.add_argument("--silhouettes", choices=("auto", "binary", "background"), default="auto",
-                   help="frames are masks, or segment against a median background (default auto: "
-                        "detected from the first frames)")
+    t.add_argument("--silhouettes", choices=("auto", "binary", "median", "mog2", "knn", "background"),
+                   default="auto",
+                   help="binary: the frames are masks; median, mog2, knn: background subtraction against "
+                        "a median background, OpenCV's MOG2 or KNN model (background: the old name of "
+                        "median); default auto: binary if the first frames are masks, else median")
     t.add_argument("--save-masks", action="store_true", help="write the masks used to OUT/masks/")
     t.add_argument("--overlay", choices=("none", "png", "mp4"), default="none",
-                   help="draw the skeleton on the frames: OUT/overlay/*.png or OUT/overlay.mp4 "
-                        "(default none)")
+                   help="draw the posed body model's outline and skeleton on the frames: "
+                        "OUT/overlay/*.png or OUT/overlay.mp4 (default none)")
     t.add_argument("--direction", choices=("auto", "ltr", "rtl"), default="auto",
                    help="walking direction; a right-to-left walk is mirrored for tracking and mapped back "
                         "(default auto: from the silhouette's motion)")
@@ -443,11 +519,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--fps", type=_positive_float, metavar="F",
                    help="frame rate (default: the video's, else the database's, else 25)")
+    t.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                   help="inputs tracked at once in N worker processes (default 1)")
+    t.add_argument("--dask", metavar="ADDRESS",
+                   help="run one task per input on this Dask scheduler (tcp://HOST:8786; needs "
+                        "pftrack[dask] and the same paths on the workers)")
+    t.add_argument("--verbose", action="store_true",
+                   help="print a log line per input (segmentation, direction, fps, database, body, timing)")
     t.set_defaults(func=cmd_track)
 
     ev = sub.add_parser("evaluate", parents=[common], help="errors of a track against the true poses",
-                        description="Joint and virtual angle errors (DESIGN.md), frames until failure and "
-                                    "frames per status of a poses.csv track against the truth.")
+                        formatter_class=argparse.RawDescriptionHelpFormatter,
+                        description="Score a track against the true poses of the same frames.\n\n"
+                                    "Prints the joint and virtual angle errors (DESIGN.md), the frames until\n"
+                                    "failure and the frames per status of a poses.csv track.",
+                        epilog="example:\n  pftrack evaluate --pred track35_10/poses.csv --truth r35_10/truth.csv")
     ev.add_argument("--pred", required=True, metavar="POSES.csv", help="the track (`pftrack track`)")
     ev.add_argument("--truth", required=True, metavar="TRUTH.csv", help="the true poses of the same frames")
     ev.add_argument("--json", action="store_true", help="print JSON, with the per-frame errors")

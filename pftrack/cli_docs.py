@@ -12,8 +12,9 @@ import sys
 WIDTH = 100  # help text width, fixed so the output does not depend on the terminal
 
 
-def _fixed_width(prog):
-    return argparse.HelpFormatter(prog, width=WIDTH, max_help_position=32)
+def _fixed_width(cls):
+    """The parser's own formatter class (so raw epilogs keep their lines) at a fixed width."""
+    return lambda prog: cls(prog, width=WIDTH, max_help_position=32)
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> list[tuple[str, argparse.ArgumentParser]]:
@@ -39,7 +40,7 @@ def render_cli_reference() -> str:
              "Errors a user can cause (bad file, bad argument) print one line `pftrack: error: ...` "
              "and exit with status 2; `--debug` shows the traceback instead.\n"]
     for path, parser in _walk(build_parser(), ()):
-        parser.formatter_class = _fixed_width
+        parser.formatter_class = _fixed_width(parser.formatter_class)
         title = " ".join(("pftrack",) + path)
         parts.append(f"## `{title}`\n")
         parts.append("```text\n" + parser.format_help().rstrip() + "\n```\n")

@@ -1,14 +1,19 @@
 """``pftrack demo``: track a held-out walk from the embedded gait model, with nothing but the package.
 
-A walk is sampled from the shipped gait model (with a seed of its own, so it
-is none of the database's walks), rendered with a body shape that is not among
-the database's 15 (an honest held-out case), written to ``frames/`` with its
-truth, and tracked with the default annealed particle search against a
-database sampled from the same gait model, through the same job as
-``pftrack track`` (:func:`pftrack.api.track_folder` on the written frames,
-database and body model) and scored as ``pftrack evaluate`` does. Until
-automatic initialisation lands, the track starts, as in the paper, from the
-true poses of the first two frames (``truth.csv``).
+A walk is sampled from the shipped gait model (with a seed of its own, so it is
+none of the database's walks) and rendered with a body shape that is not among
+the database's 15 (an honest held-out case) into ``DIR/frames/``, its true poses
+into ``DIR/truth.csv``. The frames are then tracked by exactly the job of
+``pftrack track DIR/frames --out DIR`` (:func:`pftrack.videotrack.track_inputs`
+with its defaults: automatic initialisation, the default body model fitted to
+the silhouette, the embedded default database cached in ``DIR/.cache``), which
+writes the outputs of ``pftrack track``; the track is scored against
+``truth.csv`` as ``pftrack evaluate`` does, into ``DIR/report.json``.
+
+Automatic initialisation cannot tell the subject's left from its right in a
+binary side-view silhouette (the swapped pose draws the same silhouette), so the
+report also gives the error against the truth with left and right swapped; the
+smaller of the two is the error up to that labelling.
 """
 
 from __future__ import annotations
@@ -19,56 +24,82 @@ from pathlib import Path
 
 import numpy as np
 
-from .fileio import write_text_atomic
+from .fileio import read_json, write_text_atomic
 
 
 def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float = 30.0,
-             height_px: float = 200.0) -> dict:
-    """Run the demo and return its report (also written to ``out_dir/report.json``)."""
-    from .api import evaluate_files, track_folder
-    from .body.build import build_from_part_masks
-    from .body.model import save_model
-    from .database import build_database
+             height_px: float = 200.0, warn=None) -> dict:
+    """Render a held-out walk, track it as ``pftrack track`` does and score it against the truth.
+
+    Parameters
+    ----------
+    out_dir : output folder (``frames/``, ``truth.csv``, the outputs of ``pftrack track``,
+        ``report.json``)
+    n_frames : frames to render
+    seed : seed of the rendered walk and of the tracker
+    fps : frame rate of the walk (the default database is built at this rate)
+    height_px : standing height of the rendered person in pixels
+    warn : called with warnings of the track (e.g. the database being built)
+
+    Returns
+    -------
+    dict
+        The report, also written to ``out_dir/report.json``.
+
+    Raises
+    ------
+    pftrack.errors.PftrackError
+        The track failed (its reason as ``pftrack track`` gives it).
+    """
+    from .api import evaluate_files
+    from .errors import PftrackError
+    from .evaluation.metrics import per_frame_joint_error
     from .gait.model import load_default_gait_model
     from .gait.sample import sample_walk
     from .outputs import write_render
+    from .posesio import read_poses_csv
     from .render.renderer import render_sequence
-    from .render.shapes import default_shapes, holdout_shape
-    from .sources import default_motions
+    from .render.shapes import holdout_shape
+    from .track.initialise import swap_left_right
+    from .videotrack import TrackOptions, track_inputs
 
     out = Path(out_dir)
     t0 = time.perf_counter()
     # The demo walk and the database walks come from different seeds: no shared sample.
-    rng = np.random.default_rng([seed, 1])
-    walk = sample_walk(load_default_gait_model(), n_frames, fps, rng)
+    walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng([seed, 1]))
     walk.name = "demo_walk"
     shape = holdout_shape()
-    result = render_sequence(walk, shape, height_px=height_px, parts=True)
-    write_render(out, result, source=f"embedded gait model, seed {seed}")
-    body = build_from_part_masks({p: m[0] for p, m in result.part_masks.items()},
-                                 result.joints2d[0, :15],
-                                 source={"type": "render", "path": str(out), "frame": 0})
-    save_model(body, out / "body.json")
+    write_render(out, render_sequence(walk, shape, height_px=height_px),
+                 source=f"embedded gait model, seed {seed}")
     t1 = time.perf_counter()
-    db = build_database(default_motions(20, 4.0, fps, seed=seed), default_shapes(), fps=fps, jobs=2)
-    db.meta.update(source="embedded gait model", seed=seed)
-    db.save(out / "database.npz")
+    opts = TrackOptions(fps=fps, seed=seed, force=True, argv=["demo", "--out", str(out), "--frames",
+                                                              str(n_frames), "--seed", str(seed)])
+    summary = track_inputs([out / "frames"], out, opts, warn=warn)
+    entry = summary["inputs"][0]
+    if entry["status"] != "done":
+        raise PftrackError(entry.get("reason", "the demo track failed"))
     t2 = time.perf_counter()
-    run = track_folder(out / "frames", out / "database.npz", out / "body.json", out,
-                       init_path=out / "truth.csv", seed=seed, fps=fps, argv=["pftrack", "demo"])
-    t3 = time.perf_counter()
+    run = read_json(out / "run.json")
     ev = evaluate_files(out / "poses.csv", out / "truth.csv")
-    jae = ev["joint_angle_error_after_init_deg"]
-    vae = ev["virtual_angle_error_after_init_deg"]
-    report = {"frames": int(n_frames), "fps": fps, "shape": shape.name,
-              "joint_angle_error_deg": round(jae, 3), "virtual_angle_error_deg": round(vae, 3),
+    pred, truth = read_poses_csv(out / "poses.csv"), read_poses_csv(out / "truth.csv")
+    swapped = float(np.nanmean(per_frame_joint_error(pred.angles, swap_left_right(truth.angles))))
+    jae = ev["joint_angle_error_deg"]
+    report = {"frames": int(n_frames), "fps": fps, "shape": shape.name, "seed": int(seed),
+              "joint_angle_error_deg": round(jae, 3),
+              "joint_angle_error_after_init_deg": round(ev["joint_angle_error_after_init_deg"], 3),
+              "joint_angle_error_left_right_swapped_deg": round(swapped, 3),
+              "joint_angle_error_up_to_left_right_deg": round(min(jae, swapped), 3),
+              "left_right": "as the truth" if jae <= swapped else "swapped",
+              "virtual_angle_error_deg": round(ev["virtual_angle_error_deg"], 3),
+              "frames_until_failure": ev["frames_until_failure"],
               "frames_tracked_per_second": round(n_frames / run["seconds"]["tracking"], 2),
               "status": run["frames_per_status"],
-              "database_frames": len(db), "database_sequences": len(db.sequences),
-              "seconds": {"render": round(t1 - t0, 2), "database": round(t2 - t1, 2),
-                          "tracking": round(t3 - t2, 2)},
-              "initialisation": "true poses of frames 0 and 1",
-              "outputs": ["frames/", "truth.csv", "meta.json", "body.json", "database.npz",
-                          "poses.csv", "run.json", "report.json"]}
+              "initialisation": run["initialisation"],
+              "database": run["database"],
+              "seconds": {"render": round(t1 - t0, 2), "track": round(t2 - t1, 2),
+                          "track_setup": run["seconds"]["setup"], "tracking": run["seconds"]["tracking"],
+                          "total": round(time.perf_counter() - t0, 2)},
+              "outputs": ["frames/", "truth.csv", "meta.json"] + run["outputs"] + ["summary.json",
+                                                                                  "report.json"]}
     write_text_atomic(out / "report.json", json.dumps(report, indent=2) + "\n")
     return report

@@ -73,6 +73,9 @@ def read_json(path: str | Path):
         raise ParseError(path, f"cannot read: {e}") from None
     except json.JSONDecodeError as e:
         raise ParseError(path, f"not valid JSON: {e.msg}", line=e.lineno) from None
+    except (ValueError, RecursionError) as e:
+        # Python refuses integers of more than 4,300 digits and nesting beyond its recursion limit.
+        raise ParseError(path, f"not a usable JSON file: {e}") from None
 
 
 def read_text(path: str | Path) -> str:

@@ -70,3 +70,76 @@ def synthetic_walk(n_frames: int = 60, fps: float = 30.0, speed: float = 1.3,
         axes = np.stack([f, [0.0, 1.0, 0.0], right], axis=1)  # columns: camera axes in world
         p = p @ axes.T + np.array([2.0, 0.0, -1.0])
     return Motion3D(p, fps=fps, name="synthetic_walk", meta={"source": "synthetic_walk"})
+
+
+def textured_background(height: int, width: int, rng: np.random.Generator) -> np.ndarray:
+    """(H, W, 3) float BGR background with a periodic texture and noise (something for a subtractor to learn)."""
+    yy, xx = np.mgrid[0:height, 0:width]
+    base = 120 + 35 * np.sin(xx / 6.0) * np.cos(yy / 9.0) + rng.normal(0, 8, (height, width))
+    return np.clip(np.dstack([base, base * 0.9 + 20, base * 0.8 + 30]), 0, 255)
+
+
+def walking_scene(n_frames: int, fps: float, seed: int = 11, height_px: float = 150.0, pad: int = 24,
+                  shadow: bool = False, even: bool = False) -> dict:
+    """A held-out gait-model walk composited on a textured, slightly noisy background.
+
+    The test videos of the video pipeline: the person (one noisy colour) over
+    :func:`textured_background`, optionally with a darker elliptic cast shadow in
+    front of the feet.
+
+    Parameters
+    ----------
+    n_frames, fps : length and rate of the walk
+    seed : seed of the walk (gait model) sample; the background uses a fixed seed
+    height_px : rendered height of the person
+    pad : background margin around the render, pixels
+    shadow : add the cast shadow
+    even : round the frame size up to even numbers (what the mp4v writer wants)
+
+    Returns
+    -------
+    dict
+        ``frames`` list of (H, W, 3) uint8 BGR images, ``masks`` (F, H, W) uint8 0/1 true silhouettes,
+        ``joints`` (F, 15, 2) true joints in frame pixels, ``shadows`` (F, H, W) uint8 shadow pixels.
+    """
+    import cv2
+
+    from .evaluation.sequences import render_validation_sequence
+    from .gait.model import load_default_gait_model
+    from .gait.sample import sample_walk
+    from .render.shapes import holdout_shape
+
+    walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng([seed, 1]))
+    seq = render_validation_sequence(walk, holdout_shape(), fps, height_px=height_px, kinds=())
+    h, w = seq.masks.shape[1:]
+    H, W = h + 2 * pad, w + 2 * pad
+    if even:
+        H, W = H + H % 2, W + W % 2
+    masks = np.zeros((n_frames, H, W), np.uint8)
+    masks[:, pad:pad + h, pad:pad + w] = seq.masks > 0
+    rng = np.random.default_rng(3)
+    bg = textured_background(H, W, rng)
+    person = np.array([40.0, 70.0, 190.0])
+    frames, shadows = [], np.zeros_like(masks)
+    for k in range(n_frames):
+        f = np.where(masks[k][..., None] > 0, person + rng.normal(0, 10, (H, W, 3)), bg)
+        if shadow:
+            ys, xs = np.nonzero(masks[k])
+            cv2.ellipse(shadows[k], (int(xs.mean()) + 30, int(ys.max()) - 3), (30, 6), 0, 0, 360, 1, -1)
+            shadows[k] &= masks[k] == 0
+            f[shadows[k] > 0] *= 0.6
+        frames.append(np.clip(f + rng.normal(0, 3, f.shape), 0, 255).astype(np.uint8))
+    return {"frames": frames, "masks": masks, "joints": seq.joints + pad, "shadows": shadows}
+
+
+def write_video(path, frames, fps: float) -> None:
+    """Write BGR frames as an MP4 (mp4v) with OpenCV."""
+    import cv2
+
+    h, w = frames[0].shape[:2]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    try:
+        for f in frames:
+            vw.write(f)
+    finally:
+        vw.release()

@@ -81,7 +81,7 @@ def time_limit(seconds: float):
 
 
 def expect_parse_or_error(parser: str, parse, path: Path, validate=None, needs_line: bool = False,
-                          line_optional=None):
+                          line_optional=None, check_error=None):
     """Run ``parse(path)`` as one case; returns the result, or None if it raised a PftrackError.
 
     Parameters
@@ -94,6 +94,8 @@ def expect_parse_or_error(parser: str, parse, path: Path, validate=None, needs_l
         whole-skeleton problem found after parsing).
     validate : callable, optional
         Checks a parsed result for consistency (raises AssertionError).
+    check_error : callable, optional
+        Checks a raised PftrackError further (e.g. that it names the field).
     """
     path = Path(path)
     try:
@@ -106,6 +108,8 @@ def expect_parse_or_error(parser: str, parse, path: Path, validate=None, needs_l
             assert isinstance(e, ParseError), f"{type(e).__name__} instead of ParseError: {msg!r}"
             assert e.line is not None and e.line >= 1, f"ParseError without a line: {msg!r}"
             assert f":{e.line}:" in msg, f"line not shown in the message: {msg!r}"
+        if check_error is not None:
+            check_error(e)
         COUNTER.add(parser, "error")
         return None
     if validate is not None:

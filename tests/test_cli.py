@@ -1,6 +1,8 @@
 """The command line: help, clear one-line errors, and the foundation's commands end to end."""
 
 import json
+import re
+import shlex
 import subprocess
 import sys
 
@@ -8,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pftrack.cli import main
+from pftrack.cli import build_parser, main
+from pftrack.cli_docs import _walk
 from pftrack.database import MotionDatabase
 from pftrack.posesio import read_poses_csv
 
@@ -24,6 +27,29 @@ def run(*args):
 def test_help_for_every_command(cmd):
     r = run(*cmd, "--help")
     assert r.returncode == 0 and "usage: pftrack" in r.stdout
+
+
+PARSERS = dict(_walk(build_parser(), ()))
+
+
+@pytest.mark.parametrize("path", list(PARSERS), ids=lambda p: " ".join(("pftrack",) + p))
+def test_help_says_what_it_does_in_one_line_and_shows_an_example_the_parser_accepts(path):
+    parser = PARSERS[path]
+    text = parser.format_help()
+    summary = (parser.description or "").split("\n\n")[0]
+    # One sentence on one line: a full stop at the end and no sentence break before it.
+    assert summary.endswith(".") and "\n" not in summary and len(summary) <= 100, summary
+    assert not re.search(r"[.!?;]\s", summary), f"more than one sentence: {summary!r}"
+    assert summary in text.splitlines()
+    m = re.search(r"^example:\n  (pftrack .+)$", text, flags=re.M)
+    assert m, f"no example in `{' '.join(('pftrack',) + path)} --help`"
+    argv = shlex.split(m.group(1))[1:]
+    assert tuple(argv[:len(path)]) == path, f"the example of {path} runs another command: {m.group(1)}"
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:
+        pytest.fail(f"the parser refuses its own example {m.group(1)!r} (exit {e.code})")
+    assert callable(args.func)
 
 
 @pytest.mark.parametrize("args, needle", [

@@ -11,7 +11,7 @@ pytest cache under ``pftrack/fuzz_cases``.
 Seeds: the CMU ASF/AMC files beside the project (skipped when absent; only
 mutated copies are written, to a temporary folder), and files the project's
 own writers produce (BVH export, poses.csv, body model JSON, database npz,
-gait model JSON, body shape JSON, joints JSON).
+gait model JSON, body shape JSON, joints JSON), and a labels JSON (``--init``).
 """
 
 from __future__ import annotations
@@ -338,6 +338,15 @@ def joints_seeds(walk_render):
             [[float(x), float(y)] for x, y in j]]
 
 
+@pytest.fixture(scope="module")
+def labels_seeds(walk_render):
+    """`--init labels.json` files: frames 0 and 1 by joint name, and as joint lists (both forms)."""
+    j = walk_render.joints[:2, :15]
+    named = [{"joints": {n: [float(x), float(y)] for n, (x, y) in zip(JOINTS, f)}} for f in j]
+    lists = [[[float(x), float(y)] for x, y in f] for f in j]
+    return [{"frames": named}, {"frames": [{"joints": lists[0]}, lists[1]], "note": "list form"}]
+
+
 # --------------------------------------------------------------------------- the per-format cases
 
 def run_asf(work, data: bytes):
@@ -400,6 +409,54 @@ def run_joints(work, data: bytes):
     _json_case(work, "joints json", read_joints_json, data, check_joints)
 
 
+def expected_labels(data: bytes):
+    """The (2, 15, 2) joints a labels file holds, extracted independently of pftrack, or None."""
+    try:
+        doc = json.loads(data.decode("utf-8"))
+        frames = doc["frames"][:2]
+        out = []
+        for f in frames:
+            f = f["joints"] if isinstance(f, dict) and "joints" in f else f
+            out.append([f[n] for n in JOINTS] if isinstance(f, dict) else f)
+        return np.array(out, float)
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError):
+        return None
+
+
+def check_labels(data: bytes):
+    def validate(j):
+        from pftrack.videotrack import MAX_LABEL_COORD
+
+        assert j.shape == (2, 15, 2) and np.isfinite(j).all() and (np.abs(j) <= MAX_LABEL_COORD).all()
+        np.testing.assert_array_equal(j, expected_labels(data))
+    return validate
+
+
+def check_init(data: bytes):
+    def validate(s):
+        assert s.shape == (2, 16) and np.isfinite(s).all()
+        np.testing.assert_array_equal(s[:, 14:], expected_labels(data)[:, 0])   # the root joint
+        assert ((s[:, :14] > -180) & (s[:, :14] <= 180)).all()
+    return validate
+
+
+def labels_error_names_the_field(e) -> None:
+    """A labels error names the field ('frames', frame k, joint n) or is about the file as a whole."""
+    reason = getattr(e, "reason", str(e))
+    assert (getattr(e, "line", None) is not None or "frame" in reason or "cannot read" in reason
+            or "not found" in reason), f"error does not name the field: {e}"
+
+
+def run_labels(work, data: bytes):
+    from pftrack.videotrack import load_init, read_labels_json
+
+    p = write_case(work, data, ".json")
+    expect_parse_or_error("labels json", read_labels_json, p, check_labels(data),
+                          check_error=labels_error_names_the_field)
+    expect_parse_or_error("labels json -> init states", load_init, p, check_init(data),
+                          check_error=labels_error_names_the_field)
+
+
 def run_db(work, data: bytes):
     from pftrack.database import MotionDatabase
 
@@ -425,7 +482,7 @@ def run_trials(work, data: bytes):
 # --------------------------------------------------------------------------- the seeds parse
 
 def test_seed_files_parse(work, cmu_seeds, bvh_seeds, poses_seeds, body_seeds, db_seed, gait_seed,
-                          joints_seeds):
+                          joints_seeds, labels_seeds):
     """The unmutated seeds are valid: the fuzzing starts from files that parse."""
     for data in cmu_seeds["asf"].values():
         assert run_asf(work, data) is not None
@@ -453,6 +510,11 @@ def test_seed_files_parse(work, cmu_seeds, bvh_seeds, poses_seeds, body_seeds, d
         shape_from_json(write_case(work, dump_json(doc), ".json"))
     for doc in joints_seeds:
         read_joints_json(write_case(work, dump_json(doc), ".json"))
+    from pftrack.videotrack import read_labels_json
+
+    for doc in labels_seeds:
+        data = dump_json(doc)
+        np.testing.assert_array_equal(read_labels_json(write_case(work, data, ".json")), expected_labels(data))
     assert read_trials_csv(CMU_DIR)
 
 
@@ -471,7 +533,8 @@ def test_every_mutation_of_mocap_files(op, work, cmu_seeds, bvh_seeds):
 
 
 @pytest.mark.parametrize("op", TEXT_OPS + WHOLE_FILE_OPS)
-def test_every_mutation_of_project_files(op, work, poses_seeds, body_seeds, gait_seed, joints_seeds):
+def test_every_mutation_of_project_files(op, work, poses_seeds, body_seeds, gait_seed, joints_seeds,
+                                         labels_seeds):
     """Each mutation op on poses.csv and on the text of every JSON format."""
     for s in range(SWEEP):
         for data in poses_seeds.values():
@@ -483,6 +546,8 @@ def test_every_mutation_of_project_files(op, work, poses_seeds, body_seeds, gait
             run_shape(work, mutate_text(dump_json(doc), op, s))
         for doc in joints_seeds:
             run_joints(work, mutate_text(dump_json(doc), op, s))
+        for doc in labels_seeds:
+            run_labels(work, mutate_text(dump_json(doc), op, s))
 
 
 @pytest.mark.parametrize("op", TEXT_OPS + WHOLE_FILE_OPS)
@@ -500,8 +565,9 @@ def test_missing_and_unreadable_files(work):
     from pftrack.database import MotionDatabase
     from pftrack.gait.model import GaitModel
     from pftrack.render.shapes import shape_from_json
+    from pftrack.videotrack import load_init, read_labels_json
 
-    readers = {"asf": read_asf, "bvh": read_bvh, "poses.csv": read_poses_csv, "body model json": load_model,
+    readers = {"labels json": read_labels_json, "labels json -> init states": load_init, "asf": read_asf, "bvh": read_bvh, "poses.csv": read_poses_csv, "body model json": load_model,
                "database npz": MotionDatabase.load, "gait model json": GaitModel.load,
                "body shape json": shape_from_json, "joints json": read_joints_json,
                "load_motion(bvh)": load_motion}
@@ -577,6 +643,77 @@ def test_fuzz_body_shape_json(work, mut, which):
 def test_fuzz_joints_json(work, joints_seeds, mut, which):
     seed, ops = mut
     run_joints(work, apply_mutations(dump_json(mutate_json(joints_seeds[which], seed)), ops))
+
+
+@FUZZ
+@given(mut=JSON_MUT, which=st.sampled_from([0, 1]))
+def test_fuzz_labels_json(work, labels_seeds, mut, which):
+    seed, ops = mut
+    run_labels(work, apply_mutations(dump_json(mutate_json(labels_seeds[which], seed)), ops))
+
+
+def _labels_doc(edit):
+    """A labels document with one named, hand-made damage."""
+    f = {n: [10.0 + i, 20.0 + i] for i, n in enumerate(JOINTS)}
+    doc = {"frames": [{"joints": dict(f)}, {"joints": dict(f)}]}
+    j1 = doc["frames"][1]["joints"]
+    if edit == "missing joint":
+        del j1["l_knee"]
+    elif edit == "unknown joint":
+        j1["l_toe"] = [1.0, 2.0]
+    elif edit == "string coordinate":
+        j1["r_wrist"] = ["10", 20]
+    elif edit == "bool coordinate":
+        j1["r_wrist"] = [True, 20]
+    elif edit == "NaN":
+        j1["neck"] = [float("nan"), 3.0]
+    elif edit == "Infinity":
+        j1["neck"] = [float("inf"), 3.0]
+    elif edit == "huge float":
+        j1["neck"] = [1e300, 3.0]
+    elif edit == "huge integer":
+        j1["neck"] = [10 ** 400, 3]
+    elif edit == "three values":
+        j1["neck"] = [1.0, 2.0, 3.0]
+    elif edit == "null joint":
+        j1["neck"] = None
+    elif edit == "joints not an object":
+        doc["frames"][1]["joints"] = "all of them"
+    elif edit == "list of 14":
+        doc["frames"][1] = [[1.0, 2.0]] * 14
+    elif edit == "one frame":
+        del doc["frames"][1]
+    elif edit == "frames an object":
+        doc["frames"] = {"0": doc["frames"][0]}
+    elif edit == "no frames":
+        doc = {"joints": f}
+    elif edit == "top-level list":
+        doc = [doc]
+    return doc
+
+
+LABEL_DAMAGE = {
+    "missing joint": "frame 1: missing joint(s) l_knee", "unknown joint": "frame 1: unknown joint name(s) 'l_toe'",
+    "string coordinate": "frame 1: joint r_wrist: expected [x, y]", "bool coordinate": "frame 1: joint r_wrist",
+    "NaN": "frame 1: joint neck", "Infinity": "frame 1: joint neck", "huge float": "frame 1: joint neck",
+    "huge integer": "frame 1: joint neck", "three values": "frame 1: joint neck", "null joint": "frame 1: joint neck",
+    "joints not an object": "frame 1: expected 'joints'", "list of 14": "frame 1: expected 'joints'",
+    "one frame": "'frames' has 1 entry", "frames an object": "missing field 'frames'",
+    "no frames": "missing field 'frames'", "top-level list": "missing field 'frames'",
+}
+
+
+@pytest.mark.parametrize("edit", sorted(LABEL_DAMAGE))
+def test_labels_json_damage_names_the_file_and_the_field(work, edit):
+    from pftrack.errors import ParseError
+    from pftrack.videotrack import load_init, read_labels_json
+
+    p = write_case(work, json.dumps(_labels_doc(edit)).encode(), ".json")
+    for reader in (read_labels_json, load_init):
+        with pytest.raises(ParseError) as e:
+            reader(p)
+        assert str(e.value).startswith(f"{p}: ") and LABEL_DAMAGE[edit] in str(e.value), str(e.value)
+    COUNTER.add("labels json", "error")
 
 
 def _npz_members(data: bytes) -> dict[str, np.ndarray]:
@@ -684,6 +821,7 @@ def test_fuzz_arbitrary_bytes(work, cmu_seeds, data):
     run_gait(work, data)
     run_shape(work, data)
     run_joints(work, data)
+    run_labels(work, data)
     run_db(work, data)
 
 
@@ -746,3 +884,15 @@ def test_fuzz_poses_csv_cells(work, poses_seeds, cells, header_cut):
     row = ",".join(c.replace("\n", " ") for c in cells)
     data = (head + "\n" + row + "\n").encode("utf-8", "surrogatepass")
     run_poses(work, data)
+
+
+@pytest.mark.parametrize("text", ['{"a": ' + "9" * 5000 + "}", "[" * 100000 + "]" * 100000])
+def test_json_python_refuses_is_a_parse_error(tmp_path, text):
+    """Python's own limits (4,300-digit integers, recursion depth) become the project's error."""
+    from pftrack.errors import ParseError
+    from pftrack.fileio import read_json
+
+    p = tmp_path / "x.json"
+    p.write_text(text)
+    with pytest.raises(ParseError, match="x.json"):
+        read_json(p)

@@ -1,8 +1,11 @@
 """Numerical edge cases: the ±180 wrap, singular and tiny local regions, overflowing
-annealing weights, collapsed particle sets, poses far outside the image.
+annealing weights, collapsed particle sets, poses far outside the image, and the
+marking of the affected frames in a track's ``status`` (``no_silhouette``, ``lost``,
+``reinit``; a degenerate search is ``lost``).
 
 No NaN or inf may reach an output: energies, weights, predictions and search
-results stay finite (an invalid pose gets the finite ``invalid_energy``).
+results stay finite (an invalid pose gets the finite ``invalid_energy``), and
+``poses.csv`` holds finite numbers or empty cells.
 """
 
 from __future__ import annotations
@@ -252,3 +255,135 @@ def test_far_outside_poses_get_the_invalid_energy(scorer, edit):
         assert e[1] == sc.invalid_energy
     else:
         assert e[1] <= sc.invalid_energy
+
+
+# --------------------------------------------------------------------------- the affected frame is marked
+
+TRACK_FPS = 30.0
+TRACK_FRAMES = 12
+
+
+@pytest.fixture(scope="module")
+def walk_case():
+    """A short rendered walk and a small database of three other walks (as tests/test_reproducibility.py)."""
+    from pftrack.database import build_database
+    from pftrack.evaluation.sequences import render_validation_sequence
+    from pftrack.render.shapes import get_shape
+    from pftrack.sideview import to_camera
+    from pftrack.synthetic import synthetic_walk
+
+    train = [to_camera(synthetic_walk(n_frames=60, fps=TRACK_FPS, speed=s, cycle_s=c, phase=p))
+             for s, c, p in ((1.1, 1.2, 0.0), (1.4, 1.0, 1.0), (1.25, 1.1, 2.0))]
+    for k, m in enumerate(train):
+        m.name = f"train{k}"
+    db = build_database(train, [get_shape("m_average")], fps=TRACK_FPS, height_px=80)
+    seq = render_validation_sequence(to_camera(synthetic_walk(n_frames=TRACK_FRAMES, fps=TRACK_FPS, speed=1.3,
+                                                              phase=0.5)),
+                                     get_shape("m_average"), TRACK_FPS, height_px=100.0)
+    return db, seq
+
+
+def _track(walk_case, masks, method="apf", scorer_factory=None):
+    from pftrack.track.tracker import Tracker, TrackerSettings
+
+    db, seq = walk_case
+    settings = TrackerSettings(method=method, particles=100, layers=4, region_size=20, max_evals=120)
+    tracker = Tracker(db, seq.bodies["deformable"], settings, seed=1, scorer_factory=scorer_factory)
+    return tracker.track(iter(masks), seq.truth[:2])
+
+
+def _joint_error(result, truth):
+    return np.abs(angle_diff_deg(result.states[:, :10], truth[:, :10])).mean(axis=1)
+
+
+def _csv_rows(result):
+    """poses.csv text of a track, parsed back into cells by the csv module (not by pftrack)."""
+    import csv
+    import io
+
+    from pftrack.posesio import format_poses_csv
+
+    rows = list(csv.reader(io.StringIO(format_poses_csv(result.to_table(TRACK_FPS)))))
+    return rows[0], rows[1:]
+
+
+def _check_csv_finite(result):
+    """No NaN or inf text anywhere; a frame with a finite state has every angle and joint cell a finite number."""
+    header, rows = _csv_rows(result)
+    assert len(rows) == len(result.states)
+    value_cols = [i for i, c in enumerate(header) if c.endswith("_deg") and "_std_" not in c
+                  or c.endswith("_x") or c.endswith("_y")]
+    for t, row in enumerate(rows):
+        assert not any(c.strip().lower() in ("nan", "inf", "-inf", "infinity") for c in row), row
+        if np.isfinite(result.states[t]).all():
+            assert all(row[i] != "" and np.isfinite(float(row[i])) for i in value_cols), t
+            energy = row[header.index("energy")]
+            assert energy == "" or np.isfinite(float(energy))
+        else:
+            assert row[header.index("status")] == "no_silhouette"
+
+
+def test_clean_track_is_all_ok(walk_case):
+    """The reference for the tests below: the unmodified walk tracks with every frame ok."""
+    _, seq = walk_case
+    r = _track(walk_case, seq.masks)
+    assert r.status == ["ok"] * TRACK_FRAMES
+    assert _joint_error(r, seq.truth)[2:].mean() < 6.0
+    _check_csv_finite(r)
+
+
+def test_empty_mask_mid_sequence_is_no_silhouette_and_tracking_resumes(walk_case):
+    _, seq = walk_case
+    masks = seq.masks.copy()
+    masks[5] = 0
+    r = _track(walk_case, masks)
+    assert r.status[5] == "no_silhouette"
+    assert np.isnan(r.states[5]).all() and np.isnan(r.joints[5]).all() and np.isnan(r.energy[5])
+    assert r.status[:5] == ["ok"] * 5 and all(s in ("ok", "lost", "reinit") for s in r.status[6:])
+    # Tracking resumes from frames 3 and 4: the next frame is found (measured 3.3 deg, the clean
+    # track 5.2 deg there; frames 8-9 of this track are re-initialised with the legs swapped).
+    assert r.status[6] == "ok" and np.isfinite(r.states[6:]).all()
+    assert _joint_error(r, seq.truth)[6] < 8.0
+    _check_csv_finite(r)
+
+
+def test_a_different_silhouette_is_lost_or_reinit(walk_case):
+    """Frame 7 replaced by a filled rectangle (no pose explains it): marked, and the track goes on."""
+    _, seq = walk_case
+    masks = seq.masks.copy()
+    h, w = masks.shape[1:]
+    masks[7] = 0
+    masks[7, h // 8: h - h // 8, : w // 2] = 1
+    r = _track(walk_case, masks)
+    assert r.status[7] in ("lost", "reinit"), r.status
+    assert r.status[:7] == ["ok"] * 7
+    assert np.isfinite(r.states).all()
+    _check_csv_finite(r)
+
+
+@pytest.mark.parametrize("method,bad,frame", [("apf", np.inf, 2), ("apf", np.inf, 8), ("apf", np.nan, 8),
+                                              ("optimizer", np.inf, 2)])
+def test_degenerate_search_is_marked_lost(walk_case, method, bad, frame):
+    """Every candidate of one frame invalid (the likelihood +inf or NaN everywhere): the search is
+    degenerate, re-initialisation cannot help (it sees the same likelihood), the frame is `lost`
+    with a finite state and an empty energy cell. Frame 2 is before the running energy level exists
+    (3 good frames), so only the degenerate flag can mark it."""
+    from pftrack.body.score import PoseScorer
+
+    _, seq = walk_case
+    calls = iter(range(10 ** 6))
+
+    def factory(mask, body):
+        score = PoseScorer(mask, body).score
+        if next(calls) == frame:     # one call per frame, in order
+            return lambda s: np.full(len(np.atleast_2d(s)), bad)
+        return score
+
+    with np.errstate(invalid="ignore"):
+        r = _track(walk_case, seq.masks, method=method, scorer_factory=factory)
+    assert r.status[frame] == "lost", r.status
+    assert np.isfinite(r.states[frame]).all() and not np.isfinite(r.energy[frame])
+    assert all(s in ("ok", "lost", "reinit") for s in r.status) and np.isfinite(r.states).all()
+    _check_csv_finite(r)
+    header, rows = _csv_rows(r)
+    assert rows[frame][header.index("energy")] == "" and rows[frame][header.index("status")] == "lost"

@@ -225,7 +225,6 @@ def _bad_inputs(case, tmp):
         "bad init": (track_args(case, out, "--init", tmp / "bad_init.csv"), "missing column"),
         "init with unknown angle": (track_args(case, out, "--init", tmp / "nan_init.csv"),
                                     "frame 1 has an unknown angle"),
-        "init missing": (base(init=False), "--init TRUTH.csv is required"),
         "model kind mismatch": (track_args(case, out, "--model", "cardboard"),
                                 "is a deformable body model but --model cardboard"),
         "cardboard file, deformable asked": (track_args(case, out, "--body", case / "card.json",
@@ -239,7 +238,7 @@ def _bad_inputs(case, tmp):
 
 
 BAD = ["missing folder", "no images", "truncated image", "frame sizes differ", "bad db", "missing db",
-       "bad body", "bad init", "init with unknown angle", "init missing", "model kind mismatch",
+       "bad body", "bad init", "init with unknown angle", "model kind mismatch",
        "cardboard file, deformable asked", "evaluate lengths", "evaluate missing pred"]
 
 

@@ -15,15 +15,13 @@ import numpy as np
 import pytest
 
 from pftrack.database import build_database
-from pftrack.evaluation.sequences import render_validation_sequence
-from pftrack.gait.model import load_default_gait_model
-from pftrack.gait.sample import sample_walk
 from pftrack.io.silhouettes import is_binary_frame, silhouettes
 from pftrack.io.sources import open_source
 from pftrack.pose import JOINTS, forward_kinematics, angles_from_joints
 from pftrack.posesio import read_poses_csv
-from pftrack.render.shapes import default_shapes, holdout_shape
+from pftrack.render.shapes import default_shapes
 from pftrack.sources import default_motions
+from pftrack.synthetic import walking_scene, write_video
 from pftrack.videotrack import mirror_joints, mirror_states
 
 N = 20
@@ -41,41 +39,21 @@ def run(*args):
     return subprocess.run([sys.executable, "-m", "pftrack", *map(str, args)], capture_output=True, text=True)
 
 
-def _even(n):
-    return n + (n % 2)
-
-
 @pytest.fixture(scope="module")
 def case(tmp_path_factory):
     d = tmp_path_factory.mktemp("video_case")
     db = build_database(default_motions(3, 3.0, FPS, seed=0), default_shapes()[:2], fps=FPS)
     db.save(d / "db.npz")
-    walk = sample_walk(load_default_gait_model(), N, FPS, np.random.default_rng([11, 1]))
-    seq = render_validation_sequence(walk, holdout_shape(), FPS, height_px=150, kinds=())
-    h, w = seq.masks.shape[1:]
-    H, W = _even(h + 2 * PAD), _even(w + 2 * PAD)
-    masks = np.zeros((N, H, W), np.uint8)
-    masks[:, PAD:PAD + h, PAD:PAD + w] = seq.masks > 0
-    joints = seq.joints + PAD
-    rng = np.random.default_rng(3)
-    yy, xx = np.mgrid[0:H, 0:W]
-    base = 120 + 35 * np.sin(xx / 6.0) * np.cos(yy / 9.0) + rng.normal(0, 8, (H, W))
-    bg = np.clip(np.dstack([base, base * 0.9 + 20, base * 0.8 + 30]), 0, 255)
-    person = np.array([40.0, 70.0, 190.0])
-    frames = []
-    for k in range(N):
-        f = np.where(masks[k][..., None] > 0, person + rng.normal(0, 10, (H, W, 3)), bg)
-        frames.append(np.clip(f + rng.normal(0, 3, f.shape), 0, 255).astype(np.uint8))
+    sc = walking_scene(N, FPS, seed=11, height_px=150, pad=PAD, even=True)
+    masks, joints, frames = sc["masks"], sc["joints"], sc["frames"]
+    H, W = masks.shape[1:]
     for sub in ("png", "jpg", "rtl"):
         (d / sub).mkdir()
     for k in range(N):
         cv2.imwrite(str(d / "png" / f"m{k}.png"), masks[k] * 255)
         cv2.imwrite(str(d / "jpg" / f"frame{k}.jpg"), frames[k], [cv2.IMWRITE_JPEG_QUALITY, 90])
         cv2.imwrite(str(d / "rtl" / f"frame{k}.jpg"), frames[k][:, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 90])
-    vw = cv2.VideoWriter(str(d / "walk.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), FPS, (W, H))
-    for f in frames:
-        vw.write(f)
-    vw.release()
+    write_video(d / "walk.mp4", frames, FPS)
 
     def labels(path, j):
         path.write_text(json.dumps({"frames": [{"joints": {n: [float(x), float(y)] for n, (x, y) in
@@ -266,9 +244,11 @@ def test_bad_input_one_line_exit_2(case, tmp_path, name):
     assert not (tmp_path / "out" / "poses.csv").exists()
 
 
-def test_missing_init_says_auto_is_not_available(case, tmp_path):
+def test_without_init_the_track_starts_automatically(case, tmp_path):
     r = track(case, case["dir"] / "png", tmp_path / "o", init=None)
-    assert r.returncode == 2 and "automatic initialisation is not available yet" in r.stderr
+    assert r.returncode == 0, r.stderr
+    run = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run["inputs"]["init"] == "auto" and run["initialisation"]["kind"] == "auto"
 
 
 def test_batch_marks_bad_inputs_failed_and_finishes_the_others(case, tmp_path):

@@ -4,12 +4,23 @@
   each of its first frames is grey (channels equal to within the JPEG noise) and at
   least 98 % of its pixels lie within 20 % of the grey range of the frame's darkest or
   brightest value (so JPEG ringing is tolerated). Such a frame's foreground is
-  what is above mid-grey (or non-zero in a 0/1 mask), as :func:`pftrack.io.read_mask`.
-* **Other frames**: a median background over up to ``n_background`` frames spread
-  evenly over the whole input (a walker crosses the image, so every pixel shows the
-  background in most of them); a pixel is foreground when its largest channel
-  difference to the background exceeds ``max(min_threshold, k * noise)``
-  (``noise``: robust spread of the differences); then a morphological opening and
+  :func:`pftrack.io.images.foreground` (the brighter level of a two-level mask, else
+  above the middle of its range), as :func:`pftrack.io.read_mask`.
+* **Other frames**, three background models, all built from up to ``n_background``
+  frames spread evenly over the whole input (a walker crosses the image, so every
+  pixel shows the background in most of them):
+
+  - ``median``: their median image; a pixel is foreground when its largest channel
+    difference to it exceeds ``max(min_threshold, k * noise)`` (``noise``: robust
+    spread of the differences);
+  - ``mog2`` / ``knn``: OpenCV's Gaussian-mixture (Zivkovic 2004) and
+    K-nearest-neighbours (Zivkovic and van der Heijden 2006) subtractors, trained on
+    those frames with the person blanked out by the median background (trained on
+    the raw frames they learn a slow walker's clothes as background), then applied
+    to every frame in order with a small learning rate (slow light changes are
+    followed). Their shadow label (127) counts as background.
+
+  Every model's raw mask then gets the same clean-up: a morphological opening and
   closing (kernels scaled to the image), the largest connected component, its holes
   filled. A component smaller than ``min_area`` of the image gives an empty mask
   (the frame is marked ``no_silhouette`` by the tracker).
@@ -17,14 +28,29 @@
 
 from __future__ import annotations
 
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import cv2
 import numpy as np
 
+from ..errors import PftrackError
+
 BINARY_FRACTION = 0.98
 BINARY_BAND = 0.2
 PROBE_FRAMES = 3
+METHODS = ("auto", "binary", "median", "mog2", "knn")
+ALIASES = {"background": "median"}      # the name of the median model before MOG2/KNN came
+BACKGROUND_MODELS = ("median", "mog2", "knn")
+# Chosen on the synthetic walk of tests/test_segmentation.py (JPEG q90, noise sigma 3): OpenCV's
+# defaults (16, 400) mark the JPEG ringing around the person as foreground. 800 is a colour distance
+# of about 28 grey levels, close to the median model's threshold of 25 on the largest channel.
+MOG2_VAR_THRESHOLD = 36.0
+KNN_DIST2_THRESHOLD = 800.0
+LEARNING_RATE = 0.005
+# Blanking the person out of the training frames: a generous foreground by the median model.
+BLANK_THRESHOLD = 20.0
+
+Progress = Callable[[int, int], None]
 
 
 def _grey(img: np.ndarray) -> np.ndarray:
@@ -48,9 +74,11 @@ def is_binary_frame(img: np.ndarray) -> bool:
 
 
 def binarize(img: np.ndarray) -> np.ndarray:
-    """A binary frame's foreground as 0/1 uint8 (above mid-grey, or non-zero in a 0/1 mask)."""
-    g = _grey(np.asarray(img))
-    return (g > (0 if g.max() <= 1 else 127)).astype(np.uint8)
+    """A binary frame's foreground as 0/1 uint8 (:func:`pftrack.io.images.foreground`: the brighter
+    level of a two-level mask, else above the middle of its darkest and brightest value)."""
+    from .images import foreground
+
+    return foreground(img)
 
 
 def is_binary_input(frames: Iterable[np.ndarray], probe: int = PROBE_FRAMES) -> bool:
@@ -64,15 +92,28 @@ def is_binary_input(frames: Iterable[np.ndarray], probe: int = PROBE_FRAMES) -> 
     return n > 0
 
 
-def median_background(source, n_frames: int, n_background: int = 25) -> np.ndarray:
-    """Median of up to ``n_background`` frames spread evenly over the ``n_frames`` of ``source``."""
+def sample_frames(source, n_frames: int, n_background: int = 25,
+                  progress: Progress | None = None) -> list[np.ndarray]:
+    """Up to ``n_background`` frames spread evenly over the ``n_frames`` of ``source`` (one pass)."""
     want = set(np.linspace(0, n_frames - 1, min(n_background, n_frames)).round().astype(int).tolist())
-    picked = [img for t, img in enumerate(source) if t in want]
-    return np.median(np.stack(picked), axis=0).astype(np.uint8)
+    picked = []
+    for t, img in enumerate(source):
+        if t in want:
+            picked.append(img)
+        if progress:
+            progress(t + 1, n_frames)
+    return picked
 
 
-def largest_component(mask: np.ndarray, min_area: int) -> np.ndarray:
-    """The largest external contour of ``mask``, filled (holes closed); empty if below min_area."""
+def median_background(source, n_frames: int, n_background: int = 25,
+                      progress: Progress | None = None) -> np.ndarray:
+    """Median of up to ``n_background`` frames spread evenly over the ``n_frames`` of ``source``."""
+    return np.median(np.stack(sample_frames(source, n_frames, n_background, progress)), axis=0).astype(np.uint8)
+
+
+def largest_component(mask: np.ndarray, min_area: int, fill_holes: bool = True) -> np.ndarray:
+    """The largest external contour of ``mask``, filled (holes closed, or with ``fill_holes=False``
+    the mask's own pixels inside it); empty if below min_area."""
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out = np.zeros(mask.shape, np.uint8)
     if not contours:
@@ -81,43 +122,131 @@ def largest_component(mask: np.ndarray, min_area: int) -> np.ndarray:
     if cv2.contourArea(c) < min_area:
         return out
     cv2.drawContours(out, [c], -1, 1, thickness=cv2.FILLED)
-    return out
+    return out if fill_holes else out & (mask > 0)
+
+
+class MaskCleaner:
+    """The clean-up of every background model's raw mask: opening, closing, largest component filled."""
+
+    def __init__(self, shape: tuple[int, ...], min_area: float = 0.002):
+        h, w = shape[:2]
+        self.min_area = max(30, int(min_area * h * w))
+        r = max(1, round(min(h, w) / 200))
+        self.open_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        self.close_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (4 * r + 1, 4 * r + 1))
+
+    def __call__(self, raw: np.ndarray) -> np.ndarray:
+        m = cv2.morphologyEx(raw.astype(np.uint8), cv2.MORPH_OPEN, self.open_k)
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, self.close_k)
+        return largest_component(m, self.min_area)
+
+
+def _difference(img: np.ndarray, background: np.ndarray) -> np.ndarray:
+    d = np.abs(img.astype(np.int16) - background)
+    return d if d.ndim == 2 else d.max(axis=2)
 
 
 class BackgroundSegmenter:
-    """Foreground masks of frames against a fixed background image."""
+    """Foreground masks of frames against a fixed (median) background image."""
 
     def __init__(self, background: np.ndarray, min_threshold: float = 25.0, k: float = 4.0,
                  min_area: float = 0.002):
         self.background = background.astype(np.int16)
         self.min_threshold = min_threshold
         self.k = k
-        h, w = background.shape[:2]
-        self.min_area = max(30, int(min_area * h * w))
-        r = max(1, round(min(h, w) / 200))
-        self.open_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        self.close_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (4 * r + 1, 4 * r + 1))
+        self.clean = MaskCleaner(background.shape, min_area)
+
+    def raw(self, img: np.ndarray) -> np.ndarray:
+        """The thresholded difference, before the clean-up."""
+        d = _difference(img, self.background)
+        noise = 1.4826 * float(np.median(d)) + 1.0
+        return (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
 
     def __call__(self, img: np.ndarray) -> np.ndarray:
-        d = np.abs(img.astype(np.int16) - self.background)
-        d = d if d.ndim == 2 else d.max(axis=2)
-        noise = 1.4826 * float(np.median(d)) + 1.0
-        m = (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, self.open_k)
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, self.close_k)
-        return largest_component(m, self.min_area)
+        return self.clean(self.raw(img))
 
 
-def silhouettes(source, method: str = "auto", n_background: int = 25) -> tuple[str, Iterator[np.ndarray]]:
+class SubtractorSegmenter:
+    """Foreground masks by an OpenCV background subtractor (``mog2`` or ``knn``), frames in order.
+
+    Parameters
+    ----------
+    kind : {"mog2", "knn"}
+    training : list of images
+        Frames spread over the input, person included.
+    background : image
+        Their median: the person is blanked out of the training frames with it.
+    learning_rate : float
+        The subtractor's learning rate while segmenting (0: a frozen model).
+    """
+
+    def __init__(self, kind: str, training: list[np.ndarray], background: np.ndarray,
+                 learning_rate: float = LEARNING_RATE, min_area: float = 0.002):
+        n = max(1, len(training))
+        if kind == "mog2":
+            self.subtractor = cv2.createBackgroundSubtractorMOG2(
+                history=n, varThreshold=MOG2_VAR_THRESHOLD, detectShadows=True)
+        elif kind == "knn":
+            self.subtractor = cv2.createBackgroundSubtractorKNN(
+                history=n, dist2Threshold=KNN_DIST2_THRESHOLD, detectShadows=True)
+        else:
+            raise PftrackError(f"unknown background subtractor {kind!r} (mog2 or knn)")
+        self.kind = kind
+        self.learning_rate = float(learning_rate)
+        self.clean = MaskCleaner(background.shape, min_area)
+        median = BackgroundSegmenter(background, min_threshold=BLANK_THRESHOLD)
+        grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * self.clean.close_k.shape[0] - 1,) * 2)
+        bg = background
+        for img in training:
+            person = cv2.dilate(median.raw(img), grow) > 0
+            self.subtractor.apply(np.where(person[..., None] if img.ndim == 3 else person, bg, img),
+                                  learningRate=-1)
+
+    def raw(self, img: np.ndarray) -> np.ndarray:
+        """The subtractor's foreground (shadows, value 127, are background), before the clean-up."""
+        return (self.subtractor.apply(img, learningRate=self.learning_rate) == 255).astype(np.uint8)
+
+    def __call__(self, img: np.ndarray) -> np.ndarray:
+        return self.clean(self.raw(img))
+
+
+def resolve_method(source, method: str = "auto") -> str:
+    """The segmentation used: ``binary``, ``median``, ``mog2`` or ``knn`` (``auto`` probes the frames)."""
+    method = ALIASES.get(method, method)
+    if method not in METHODS:
+        raise PftrackError(f"unknown silhouette method {method!r} (one of {', '.join(METHODS)})")
+    if method == "auto":
+        method = "binary" if is_binary_input(source) else "median"
+    return method
+
+
+def silhouettes(source, method: str = "auto", n_background: int = 25,
+                progress: Progress | None = None) -> tuple[str, Iterator[np.ndarray]]:
     """The kind of segmentation used (``binary`` or ``background``) and the masks of ``source``.
 
-    ``source`` is re-iterable (:mod:`pftrack.io.sources`); ``method`` is ``auto``,
-    ``binary`` or ``background``.
+    Parameters
+    ----------
+    source : re-iterable of images
+        :mod:`pftrack.io.sources`; ``len(source)`` frames.
+    method : str
+        ``auto``, ``binary``, ``median`` (alias ``background``), ``mog2`` or ``knn``
+        (:func:`resolve_method` tells which one ``auto`` picks).
+    n_background : int
+        Frames the background models are built from.
+    progress : callable, optional
+        ``progress(done, total)`` during the pass that builds the background model.
+
+    Returns
+    -------
+    kind : str
+        ``binary`` or ``background``.
+    masks : iterator of (H, W) uint8 0/1 arrays
+        Streamed, one per frame.
     """
-    if method == "auto":
-        method = "binary" if is_binary_input(source) else "background"
+    method = resolve_method(source, method)
     if method == "binary":
         return "binary", (binarize(img) for img in source)
-    bg = median_background(source, len(source), n_background)
-    seg = BackgroundSegmenter(bg)
+    picked = sample_frames(source, len(source), n_background, progress)
+    bg = np.median(np.stack(picked), axis=0).astype(np.uint8)
+    seg = BackgroundSegmenter(bg) if method == "median" else SubtractorSegmenter(method, picked, bg)
     return "background", (seg(img) for img in source)

@@ -3,16 +3,17 @@
 A frames folder holds PNG/JPEG/BMP/TIFF images read in natural sort order
 (``frame10`` after ``frame9``); a video is anything ``cv2.VideoCapture`` opens.
 Frames come out as uint8 images, (H, W) grey or (H, W, 3) BGR; 16-bit images
-are reduced to their high byte. Every frame must have the first frame's size.
+are reduced to their high byte (:mod:`pftrack.io.images`). Every frame must have
+the first frame's size. A video that is empty (0 bytes) or that OpenCV cannot open
+(a truncated MP4 usually lost its index) is a ``ParseError`` naming it; one that
+opens is counted by decoding it (header frame counts lie), so a video cut short in
+its frame data gives the frames that decode.
 A collection folder (no images directly in it, but videos or frames folders)
 holds several inputs: :func:`expand_inputs` lists them.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
@@ -22,27 +23,9 @@ import numpy as np
 
 from ..errors import ParseError, PftrackError
 from .frames import IMAGE_SUFFIXES, list_frame_files
-from .images import read_image
+from .images import quiet_stderr, read_image
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".mpg", ".mpeg", ".wmv", ".webm", ".ogv")
-
-
-@contextlib.contextmanager
-def _quiet_stderr():
-    """Silence the C-level stderr (FFmpeg's log lines) while OpenCV opens or decodes a video."""
-    try:
-        sys.stderr.flush()
-        fd = os.dup(2)
-    except (OSError, ValueError):
-        yield
-        return
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 2)
-        yield
-    finally:
-        os.dup2(fd, 2)
-        os.close(fd)
 
 
 def _check_size(size, img, where):
@@ -91,12 +74,13 @@ class VideoSource:
         return f"{self.path.name}#{t}"
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        with _quiet_stderr():
+        with quiet_stderr():
             cap = cv2.VideoCapture(str(self.path))
         try:
             size, n = None, 0
             while True:
-                ok, img = cap.read()
+                with quiet_stderr():         # FFmpeg reports corrupt packets on stderr
+                    ok, img = cap.read()
                 if not ok or img is None:
                     break
                 size = _check_size(size, img, f"{self.path} frame {n}")
@@ -112,14 +96,16 @@ def open_video(path: str | Path) -> VideoSource:
     p = Path(path)
     if not p.exists():
         raise PftrackError(f"input not found: {p}")
-    with _quiet_stderr():
+    if p.is_file() and p.stat().st_size == 0:
+        raise ParseError(p, "empty file (0 bytes): not a video")
+    with quiet_stderr():
         cap = cv2.VideoCapture(str(p))
     try:
         if not cap.isOpened():
             raise ParseError(p, "OpenCV cannot open this video (unknown format or corrupt file)")
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         n = 0
-        with _quiet_stderr():
+        with quiet_stderr():
             while cap.grab():
                 n += 1
     finally:

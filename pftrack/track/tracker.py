@@ -10,15 +10,19 @@ Per frame t, with the previous estimates and the prediction y_t:
    with the optimizer or the annealed particle search;
 5. predict y_{t+1} = A x_t + B x_{t-1}.
 
-A frame whose energy is far above the track's running level is marked
-``lost``; the tracker then re-initialises from the database by the silhouette
-chunk alone and, if that explains the frame better, marks it ``reinit``.
+A frame whose energy is far above the track's running level, or whose search
+is degenerate (every particle invalid or all energies equal, or a non-finite
+optimum), is marked ``lost``; the tracker then re-initialises from the database
+by the silhouette chunk alone and, if that explains the frame better, marks it
+``reinit``. A frame with an empty silhouette is ``no_silhouette`` (no estimate,
+NaN state) and the track resumes from the last two estimates after it.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from collections import deque
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
@@ -34,7 +38,7 @@ from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAULT_SHRINK,
                   annealed_search)
-from .objective import DEFAULT_WEIGHTS, Objective
+from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 
 METHODS = ("apf", "optimizer")
@@ -49,7 +53,7 @@ class TrackerSettings:
     dynamics: str = "local"
     region_size: int = DEFAULT_REGION_SIZE
     alpha: float = DEFAULT_ALPHA
-    weights: tuple[float, float, float] = DEFAULT_WEIGHTS
+    weights: tuple[float, float, float] | None = None   # None: the body model kind's default
     particles: int = DEFAULT_PARTICLES
     layers: int = DEFAULT_LAYERS
     ess_fraction: float = DEFAULT_ESS_FRACTION
@@ -139,6 +143,8 @@ class Tracker:
         self.db = db
         self.body = body
         self.settings = settings or TrackerSettings()
+        if self.settings.weights is None:
+            self.settings = replace(self.settings, weights=default_weights(getattr(body, "kind", "deformable")))
         self.seed = int(seed)
         self.index = RetrievalIndex.build(db)
         if scorer_factory is None:
@@ -208,16 +214,17 @@ class Tracker:
 
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
+        """(state, energy, spread, degenerate) of one frame's MAP search."""
         s = self.settings
         if s.method == "apf":
             r = annealed_search(objective, x0, self._proposal_cov(model), rng,
                                 n_particles=s.particles, n_layers=s.layers,
                                 ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
                                 extra=x0[None])
-            return r.state, r.energy, r.std
+            return r.state, r.energy, r.std, bool(r.degenerate or not np.isfinite(r.energy))
         step = np.sqrt(np.diag(self._proposal_cov(model)))
         r = optimize_map(objective, x0, step, max_evals=s.max_evals)
-        return r.state, r.energy, np.full(N_DOF, np.nan)
+        return r.state, r.energy, np.full(N_DOF, np.nan), not np.isfinite(r.energy)
 
     # -- the frame loop --------------------------------------------------------------------
 
@@ -245,10 +252,11 @@ class Tracker:
         rng = np.random.default_rng(self.seed)
         cache = FrameDistanceCache(self.index)
         states, spreads, energies, status, seconds = [], [], [], [], []
+        last: list[int] = []              # the two latest frames with an estimate
         prev_mask_com = None
         model_next: ARModel | None = None
         prediction = None
-        ok_energies: list[float] = []
+        ok_energies: deque[float] = deque(maxlen=s.lost_window)    # E_lik of the latest good frames
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
@@ -261,7 +269,6 @@ class Tracker:
                     progress(t)
                 continue
             cache.set_feature(t, silhouette_feature(mask))
-            last = [k for k in range(len(states)) if np.isfinite(states[k]).all()]
             if t >= 2 and len(last) < 2:
                 raise PftrackError("frames 0 and 1 must show the person: tracking starts from their poses")
             if t < 2:
@@ -287,16 +294,16 @@ class Tracker:
                 x0[N_BONES:] = x1[N_BONES:] + (com - prev_mask_com if prev_mask_com is not None else 0.0)
                 lik = self.scorer_factory(mask, self.body)
                 obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights)
-                x, e, spread = self._search(obj, x0, model_t, rng)
+                x, e, spread, degenerate = self._search(obj, x0, model_t, rng)
                 if inspect is not None:
                     inspect(t, obj, x0, x)
                 st = "ok"
-                level = np.median(ok_energies[-s.lost_window:]) if ok_energies else np.inf
+                level = np.median(ok_energies) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
-                if len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min):
+                if degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min)):
                     st = "lost"
-                    x_re, e_re, spread_re = self._reinit(cache, t, x1, x0, lik, rng)
-                    if e_re < e:
+                    x_re, e_re, spread_re, degenerate_re = self._reinit(cache, t, x1, x0, lik, rng)
+                    if not degenerate_re and e_re < e:
                         x, e, spread, st = x_re, e_re, spread_re, "reinit"
                         e_lik = float(np.asarray(lik(x[None]))[0])
                         model_next = self._fit_dynamics(self._region(cache, t, x[:N_BONES]))
@@ -304,6 +311,7 @@ class Tracker:
                     ok_energies.append(e_lik)
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
                 cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
+            last = last[-1:] + [t]
             prev_mask_com = com
             seconds.append(time.perf_counter() - t0)
             if progress:
