@@ -267,6 +267,10 @@ def cmd_compare(args) -> int:
     from .evaluation.experiment_cli import compare_command
 
     print(compare_command(args.results, metrics=args.metric))
+    if args.write_report:
+        from .evaluation.experiment_cli import rewrite_report
+
+        _say(args, rewrite_report(args.results))
     return 0
 
 
@@ -306,6 +310,8 @@ def _add_experiment_commands(sub, common) -> None:
     c.add_argument("--metric", nargs="+", default=["jae_deg"],
                    choices=("jae_deg", "vae_deg", "frames_until_failure", "s_per_frame"),
                    help="metrics to show (default jae_deg)")
+    c.add_argument("--write-report", action="store_true",
+                   help="also rewrite results.md and the figures beside results.json from it")
     c.set_defaults(func=cmd_compare)
 
 

@@ -142,9 +142,45 @@ def test_compare_command_prints_table(quick_run, capsys):
     assert "LD+DM/apf" in o and stats.TEST_NAME in o and "(n=" in o
 
 
+def test_compare_write_report_regenerates_the_run_report(quick_run, tmp_path):
+    """results.md is a function of results.json: rewriting it from the file gives the run's own text."""
+    import shutil
+
+    from pftrack.cli import main
+
+    d = tmp_path / "copy"
+    d.mkdir()
+    shutil.copy(quick_run / "results.json", d / "results.json")
+    assert main(["--quiet", "compare", "--results", str(d / "results.json"), "--write-report"]) == 0
+    assert (d / "results.md").read_text() == (quick_run / "results.md").read_text()
+    assert sorted(p.name for p in d.glob("*.png")) == sorted(p.name for p in quick_run.glob("*.png"))
+
+
 def test_compare_missing_file_is_one_line_error(tmp_path, capsys):
     from pftrack.cli import main
 
     assert main(["compare", "--results", str(tmp_path / "nope.json")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pftrack: error:") and len(err.strip().splitlines()) <= 2
+
+
+def test_swap_table_separates_label_swaps_from_tracking_errors():
+    """A track equal to the truth with left and right exchanged is all swap; a noisy one is none."""
+    from pftrack.evaluation.swaps import swap_table
+
+    t = np.arange(30)
+    truth = np.zeros((30, 10))
+    truth[:, 2] = 25 * np.sin(t / 5.0)          # l_thigh
+    truth[:, 4] = -25 * np.sin(t / 5.0)         # r_thigh, opposite phase
+    truth[:, 3], truth[:, 5] = -20 + 10 * np.cos(t / 5.0), -20 - 10 * np.cos(t / 5.0)
+    swapped = truth.copy()
+    swapped[:, [2, 3, 4, 5]] = truth[:, [4, 5, 2, 3]]
+    noisy = truth + 1.0
+    res = {"sequences": [{"truth_joint_angles": truth.tolist(),
+                          "results": {"A": {"joint_angles": swapped.tolist()},
+                                      "B": {"joint_angles": noisy.tolist()}}}]}
+    tab = swap_table(res)
+    expect = np.abs(swapped - truth)[2:].mean()
+    assert tab["A"]["jae_deg"] == pytest.approx(expect) and tab["A"]["jae_up_to_swap_deg"] == pytest.approx(0.0)
+    assert tab["B"]["jae_deg"] == pytest.approx(1.0) and tab["B"]["jae_up_to_swap_deg"] == pytest.approx(1.0)
+    assert tab["B"]["swapped_frames"] == 0.0 and 0.5 < tab["A"]["swapped_frames"] <= 1.0

@@ -50,3 +50,16 @@ def compare_command(path: str, metrics=("jae_deg",)) -> str:
             f"{' (--quick)' if r['config'].get('quick') else ''}; paired over sequences, d = A - B "
             "(negative: A lower)\n")
     return head + format_table(r["statistics"], metrics=tuple(metrics))
+
+
+def rewrite_report(path: str) -> str:
+    """Rewrite ``results.md`` and the figures beside ``results.json`` from it; returns a summary line."""
+    from .figures import write_figures
+    from .protocol import load_results
+    from .report import write_report
+
+    r = load_results(path)
+    out = Path(path).parent
+    figs = write_figures(r, out)
+    md = write_report(r, out)
+    return f"wrote {md} and {len(figs)} figures from {path}"

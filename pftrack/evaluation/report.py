@@ -16,6 +16,14 @@ FIGURES = (("fig6ab_angles.png", "True vs estimated joint angles over time (Fig.
            ("speed_accuracy.png", "Speed vs accuracy at several budgets"))
 
 
+
+def _weights(ts: dict) -> str:
+    if ts.get("weights") is not None:
+        return str(tuple(ts["weights"]))
+    from ..track.objective import CARDBOARD_WEIGHTS, DEFAULT_WEIGHTS
+
+    return f"per body model: DM {DEFAULT_WEIGHTS}, CM {CARDBOARD_WEIGHTS}"
+
 def _f(x, nd=2):
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{nd}f}"
 
@@ -67,7 +75,7 @@ def render_markdown(results: dict) -> str:
              f"{c['db_sequences']} sequences before removal), from its true first two frames; "
              f"frames capped at {c['frames'] or 'the whole trial'}.",
              f"- apf {ts['particles']} particles × {ts['layers']} layers; optimizer (Powell) at most "
-             f"{ts['max_evals']} evaluations per frame; weights {ts['weights']}; {c['jobs']} worker process(es) "
+             f"{ts['max_evals']} evaluations per frame; weights (a, b, c) {_weights(ts)}; {c['jobs']} worker process(es) "
              f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load).",
              "- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",
              "", "## Per condition", "", condition_table(results),
