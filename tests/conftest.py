@@ -21,3 +21,21 @@ def require_cmu() -> Path:
 def cmu_dir() -> Path:
     """Path of the CMU ASF/AMC data; skips when absent."""
     return require_cmu()
+
+
+def synthetic_track_case(n_frames: int, fps: float, shapes=("m_average",), height_px: float = 100.0):
+    """(database, sequence): three synthetic training walks and a held-out one (other speed, cadence, phase)."""
+    from pftrack.database import build_database
+    from pftrack.evaluation.sequences import render_validation_sequence
+    from pftrack.render.shapes import get_shape
+    from pftrack.sideview import to_camera
+    from pftrack.synthetic import synthetic_walk
+
+    train = [to_camera(synthetic_walk(n_frames=60, fps=fps, speed=s, cycle_s=c, phase=p))
+             for s, c, p in ((1.1, 1.2, 0.0), (1.4, 1.0, 1.0), (1.25, 1.1, 2.0))]
+    for k, m in enumerate(train):
+        m.name = f"train{k}"
+    db = build_database(train, [get_shape(s) for s in shapes], fps=fps, height_px=80)
+    seq = render_validation_sequence(to_camera(synthetic_walk(n_frames=n_frames, fps=fps, speed=1.3, phase=0.5)),
+                                     get_shape("m_average"), fps, height_px=height_px)
+    return db, seq

@@ -265,22 +265,10 @@ TRACK_FRAMES = 12
 
 @pytest.fixture(scope="module")
 def walk_case():
-    """A short rendered walk and a small database of three other walks (as tests/test_reproducibility.py)."""
-    from pftrack.database import build_database
-    from pftrack.evaluation.sequences import render_validation_sequence
-    from pftrack.render.shapes import get_shape
-    from pftrack.sideview import to_camera
-    from pftrack.synthetic import synthetic_walk
+    """A short rendered walk and a small database of three other walks."""
+    from conftest import synthetic_track_case
 
-    train = [to_camera(synthetic_walk(n_frames=60, fps=TRACK_FPS, speed=s, cycle_s=c, phase=p))
-             for s, c, p in ((1.1, 1.2, 0.0), (1.4, 1.0, 1.0), (1.25, 1.1, 2.0))]
-    for k, m in enumerate(train):
-        m.name = f"train{k}"
-    db = build_database(train, [get_shape("m_average")], fps=TRACK_FPS, height_px=80)
-    seq = render_validation_sequence(to_camera(synthetic_walk(n_frames=TRACK_FRAMES, fps=TRACK_FPS, speed=1.3,
-                                                              phase=0.5)),
-                                     get_shape("m_average"), TRACK_FPS, height_px=100.0)
-    return db, seq
+    return synthetic_track_case(TRACK_FRAMES, TRACK_FPS)
 
 
 def _track(walk_case, masks, method="apf", scorer_factory=None):

@@ -13,13 +13,10 @@ import numba
 import numpy as np
 import pytest
 
-from pftrack.database import build_database
-from pftrack.evaluation.sequences import render_validation_sequence
 from pftrack.posesio import format_poses_csv
-from pftrack.render.shapes import get_shape
-from pftrack.sideview import to_camera
-from pftrack.synthetic import synthetic_walk
 from pftrack.track.tracker import Tracker, TrackerSettings
+
+from conftest import synthetic_track_case
 
 FPS = 30.0
 N_FRAMES = 12
@@ -28,15 +25,7 @@ N_FRAMES = 12
 @pytest.fixture(scope="module")
 def setup():
     # Training walks differ from the tracked one in speed, cadence and phase.
-    train = [to_camera(synthetic_walk(n_frames=60, fps=FPS, speed=s, cycle_s=c, phase=p))
-             for s, c, p in ((1.1, 1.2, 0.0), (1.4, 1.0, 1.0), (1.25, 1.1, 2.0))]
-    for k, m in enumerate(train):
-        m.name = f"train{k}"
-    db = build_database(train, [get_shape("m_average"), get_shape("f_average")], fps=FPS, height_px=80)
-    seq = render_validation_sequence(to_camera(synthetic_walk(n_frames=N_FRAMES, fps=FPS, speed=1.3,
-                                                              phase=0.5)),
-                                     get_shape("m_average"), FPS, height_px=120.0)
-    return db, seq
+    return synthetic_track_case(N_FRAMES, FPS, shapes=("m_average", "f_average"), height_px=120.0)
 
 
 def _track_csv(setup, method: str, seed: int = 3) -> str:
