@@ -31,6 +31,10 @@ PAD = 24
 # mean joint angle error after the two given frames 3.3-4.2 deg, largest root error 2.1-3.9 px;
 # the bounds leave a margin.
 MAX_JOINT_ERR_DEG = 8.0
+# From --init auto (and automatic silhouettes), measured on the JPEG, MP4 and right-to-left inputs up to the
+# left/right swap: 4.3 (JPEG), 4.7 (MP4), 4.9 deg (right-to-left), root within 2.2-4.5 px; all three came out
+# with the labels swapped (19.7-20.5 deg as labelled), which this walk's silhouettes cannot show.
+MAX_AUTO_ERR_DEG = 8.0
 MAX_ROOT_ERR_PX = 6.0
 MIN_IOU = 0.8
 
@@ -182,6 +186,28 @@ def test_right_to_left_walk_is_mirrored_and_mapped_back(case, tmp_path):
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
     # Angles in the input image are the negated angles of the left-to-right walk.
     np.testing.assert_allclose(t.angles[:2, :10], -case["angles"][:2, :10], atol=1e-3)
+
+
+@pytest.mark.parametrize("inp,mirrored", [("jpg", False), ("walk.mp4", False), ("rtl", True)])
+def test_automatic_silhouettes_and_init_recover_the_truth(case, tmp_path, inp, mirrored):
+    """The whole default path (background model, --init auto, default body and fitted scale) on the JPEG
+    frames, the MP4 and the right-to-left walk: the rendered truth, up to the left/right label swap a binary
+    side-view silhouette cannot resolve, in the input's pixels."""
+    from pftrack.track.initialise import swap_left_right
+
+    out = tmp_path / "auto"
+    r = track(case, case["dir"] / inp, out, init=None)
+    assert r.returncode == 0, r.stderr
+    run_ = json.loads((out / "run.json").read_text())
+    assert run_["silhouettes"] == "background" and run_["initialisation"]["kind"] == "auto"
+    assert run_["mirrored"] == mirrored
+    t = read_poses_csv(out / "poses.csv")
+    truth_j = mirror_joints(case["joints"], case["W"]) if mirrored else case["joints"]
+    truth_a = angles_from_joints(truth_j)[0]
+    errs = [float(np.abs((t.angles[2:, :10] - a[2:, :10] + 180) % 360 - 180).mean())
+            for a in (truth_a, swap_left_right(truth_a))]
+    root = float(np.hypot(*(t.root - truth_j[:, 0]).T).max())
+    assert min(errs) < MAX_AUTO_ERR_DEG and root < MAX_ROOT_ERR_PX, (errs, root)
 
 
 def test_frame_without_person_is_no_silhouette_and_tracking_goes_on(case, tmp_path):
