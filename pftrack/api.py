@@ -77,7 +77,7 @@ def init_states_from_table(table: PoseTable, path: str | Path = "<init>") -> np.
 def _database_summary(db: MotionDatabase) -> dict:
     return {"frames": len(db), "sequences": len(db.sequences), "motions": len(db.motions),
             "shapes": sorted({s.shape for s in db.sequences}), "fps": db.fps,
-            "source": db.meta.get("source")}
+            "source": db.meta.get("source"), "resampled_from_fps": db.meta.get("resampled_from_fps")}
 
 
 def track_folder(frames_dir: str | Path, db_path: str | Path | None = None, body_path: str | Path | None = None,

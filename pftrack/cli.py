@@ -524,7 +524,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
     t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--fps", type=_positive_float, metavar="F",
-                   help="frame rate (default: the video's, else the database's, else 25)")
+                   help="frame rate (default: the video's, else the database's, else 25); a --db at another "
+                        "rate is resampled to it")
     t.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                    help="inputs tracked at once in N worker processes (default 1)")
     t.add_argument("--dask", metavar="ADDRESS",

@@ -16,6 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .angles import wrap_deg
 from .errors import ParseError, PftrackError
 from .features import FEATURE_SIZE, silhouette_feature
 from .fileio import atomic_path
@@ -97,6 +98,10 @@ class MotionDatabase:
     def without_motion(self, motion: str) -> "MotionDatabase":
         """The database without every sequence of ``motion`` (any body shape)."""
         return self.subset([k for k, s in enumerate(self.sequences) if s.motion != motion])
+
+    def resampled(self, fps: float) -> "MotionDatabase":
+        """The database at another frame rate (see :func:`resample_database`)."""
+        return resample_database(self, fps)
 
     # -- persistence -------------------------------------------------------------------------
 
@@ -263,3 +268,52 @@ def build_database(motions_cam: Sequence[Motion3D], shapes: Sequence, fps: float
         sequences=seqs, fps=float(fps),
         meta={"render_height_px": float(height_px), "shapes": [s.name for s in shapes],
               "motions": [m.name for m in motions_cam]})
+
+
+def resample_database(db: MotionDatabase, fps: float) -> MotionDatabase:
+    """Every sequence of ``db`` resampled in time to ``fps`` (the video's rate).
+
+    A sequence of n frames spans (n - 1) / db.fps seconds; the new one has a
+    frame every 1 / fps seconds from 0 over that span. Angles are interpolated
+    linearly along the short way round the circle (so a bone crossing ±180°
+    does not spin), the root and the silhouette feature linearly. Frames that
+    fall on an old frame are copied exactly, so halving the rate keeps every
+    other row. The local AR(2) models are then learnt at the video's rate, as
+    the paper does by resampling its database by hand.
+
+    Parameters
+    ----------
+    db : MotionDatabase
+    fps : float, > 0
+
+    Returns
+    -------
+    MotionDatabase
+        At ``fps``; ``meta["resampled_from_fps"]`` holds the original rate.
+    """
+    fps = float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise PftrackError(f"cannot resample a database to {fps} fps")
+    if abs(fps - db.fps) <= 1e-9 * db.fps:
+        return db
+    angles, root, feats, seq, frame, infos, start = [], [], [], [], [], [], 0
+    for k, s in enumerate(db.sequences):
+        rows = slice(s.start, s.start + s.n_frames)
+        span = (s.n_frames - 1) / db.fps
+        m = int(np.floor(span * fps + 1e-9)) + 1
+        u = np.arange(m) * (db.fps / fps)          # fractional index into the old frames
+        old = np.arange(s.n_frames)
+        a = np.unwrap(db.angles[rows].astype(np.float64), period=360.0, axis=0)
+        a = np.stack([np.interp(u, old, a[:, j]) for j in range(a.shape[1])], axis=1)
+        angles.append(wrap_deg(a))
+        root.append(np.stack([np.interp(u, old, db.root[rows, j]) for j in range(2)], axis=1))
+        feats.append(np.stack([np.interp(u, old, db.features[rows, j])
+                               for j in range(db.features.shape[1])], axis=1))
+        seq.append(np.full(m, k, np.int32))
+        frame.append(np.arange(m, dtype=np.int32))
+        infos.append(SequenceInfo(s.name, s.motion, s.shape, fps, start, m, s.source))
+        start += m
+    meta = dict(db.meta, resampled_from_fps=db.meta.get("resampled_from_fps", db.fps))
+    return MotionDatabase(np.concatenate(angles).astype(np.float32), np.concatenate(root).astype(np.float32),
+                          np.concatenate(feats).astype(np.float32), np.concatenate(seq),
+                          np.concatenate(frame), db.lengths.copy(), infos, fps, meta)

@@ -453,9 +453,12 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
              f"{body.height_px:g} px: build the body model at the frames' scale")
     if db is None:
         db, db_path = default_database(fps, cache_dir or out_dir / ".cache", warn, progress)
-    elif warn and abs(fps - db.fps) > 1e-6 * db.fps:
-        warn(f"warning: --fps {fps:g} differs from the database's {db.fps:g} fps; "
-             "the local dynamics are learnt at the database's rate")
+    elif abs(fps - db.fps) > 1e-6 * db.fps:
+        # The local AR(2) models must be learnt at the video's rate.
+        db = db.resampled(fps)
+        if warn:
+            warn(f"note: the database ({db.meta['resampled_from_fps']:g} fps) was resampled to the video's "
+                 f"{fps:g} fps (features interpolated; `pftrack db build --fps {fps:g}` renders them exactly)")
 
     mask_dir = out_dir / "masks"
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pftrack.database import FORMAT_VERSION, MotionDatabase, build_database
-from pftrack.errors import ParseError
+from pftrack.angles import wrap_deg
+from pftrack.errors import ParseError, PftrackError
 from pftrack.features import silhouette_feature
 from pftrack.motion3d import resample
 from pftrack.render.renderer import render_crops
@@ -85,3 +86,50 @@ def test_bad_database_files(small_db, tmp_path):
     np.savez(tmp_path / "bad.npz", **arrays)
     with pytest.raises(ParseError, match="inconsistent"):
         MotionDatabase.load(tmp_path / "bad.npz")
+
+
+def _small_db():
+    from pftrack.database import MotionDatabase, SequenceInfo
+
+    rng = np.random.default_rng(0)
+    n = [7, 5]
+    t = np.arange(sum(n), dtype=float)
+    angles = np.tile(np.linspace(-30, 30, 14), (sum(n), 1)) + t[:, None]
+    angles[:, 0] = wrap_deg(170.0 + 4.0 * t)            # torso crosses +-180 (the short way round)
+    seqs = [SequenceInfo("a/s", "a", "s", 30.0, 0, n[0]), SequenceInfo("b/s", "b", "s", 30.0, n[0], n[1])]
+    seq = np.repeat([0, 1], n).astype(np.int32)
+    frame = np.concatenate([np.arange(k) for k in n]).astype(np.int32)
+    return MotionDatabase(angles.astype(np.float32), rng.normal(size=(sum(n), 2)).astype(np.float32),
+                          rng.uniform(size=(sum(n), 150)).astype(np.float32), seq, frame,
+                          np.ones((2, 14), np.float32), seqs, 30.0, {})
+
+
+def test_resampling_to_half_the_rate_keeps_every_other_row():
+    db = _small_db()
+    half = db.resampled(15.0)
+    assert half.check() is None and half.fps == 15.0 and half.meta["resampled_from_fps"] == 30.0
+    rows = np.concatenate([np.arange(0, 7, 2), 7 + np.arange(0, 5, 2)])
+    np.testing.assert_allclose(half.angles, db.angles[rows], atol=1e-4)
+    np.testing.assert_array_equal(half.features, db.features[rows])
+    np.testing.assert_array_equal(half.root, db.root[rows])
+    assert [s.n_frames for s in half.sequences] == [4, 3]
+
+
+def test_resampling_to_twice_the_rate_interpolates_the_short_way_round():
+    db = _small_db()
+    dbl = db.resampled(60.0)
+    assert [s.n_frames for s in dbl.sequences] == [13, 9] and dbl.check() is None
+    a, b = db.angles[0].astype(float), db.angles[1].astype(float)
+    mid = dbl.angles[1].astype(float)
+    # Hand-computed: the torso goes 170, 174, 178, -178 (= 182), ...: the midpoint of rows 0 and 1 is 172;
+    # that of rows 2 and 3 (crossing 180) is 180, not 0.
+    np.testing.assert_allclose(mid[1:], (a[1:] + b[1:]) / 2, atol=1e-4)
+    assert mid[0] == pytest.approx(172.0)
+    assert abs(wrap_deg(dbl.angles[5, 0] - 180.0)) < 1e-3
+    np.testing.assert_allclose(dbl.features[1], (db.features[0] + db.features[1]) / 2, atol=1e-6)
+    assert np.all((dbl.angles > -180) & (dbl.angles <= 180))
+
+
+def test_resampling_to_a_bad_rate_is_refused():
+    with pytest.raises(PftrackError, match="cannot resample"):
+        _small_db().resampled(0.0)

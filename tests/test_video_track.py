@@ -210,6 +210,21 @@ def test_automatic_silhouettes_and_init_recover_the_truth(case, tmp_path, inp, m
     assert min(errs) < MAX_AUTO_ERR_DEG and root < MAX_ROOT_ERR_PX, (errs, root)
 
 
+def test_database_at_another_rate_is_resampled_to_the_video(case, tmp_path):
+    """A 30 fps database on 15 fps frames: resampled to 15 fps (every other row), so it tracks as well."""
+    db30 = build_database(default_motions(3, 3.0, 30.0, seed=0), default_shapes()[:2], fps=30.0)
+    db30.save(tmp_path / "db30.npz")
+    out = tmp_path / "o"
+    r = run("--quiet", "track", case["dir"] / "png", "--out", out, "--db", tmp_path / "db30.npz",
+            "--init", case["dir"] / "labels.json", "--particles", "120", "--layers", "4", "--fps", FPS)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((out / "run.json").read_text())["database"]
+    assert rec["fps"] == pytest.approx(FPS) and rec["resampled_from_fps"] == pytest.approx(30.0)
+    assert rec["frames"] == sum((s.n_frames - 1) // 2 + 1 for s in db30.sequences)
+    t, ang, root = errors(case, out)
+    assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
+
+
 def test_frame_without_person_is_no_silhouette_and_tracking_goes_on(case, tmp_path):
     d = tmp_path / "gap"
     d.mkdir()
