@@ -105,3 +105,15 @@ def test_optimizer_gives_a_finite_accurate_track(case):
     assert np.isfinite(r.energy[2:]).all() and np.isnan(r.spread[2:]).all()
     assert r.settings["method"] == "optimizer"
     assert err.mean() < OPTIMIZER_BOUND_DEG, err.round(2)
+
+
+def test_apf_polish_never_raises_the_frame_energy():
+    """refine_evals polishes the best particle with Powell from it: with the same draws, never worse."""
+    from conftest import synthetic_track_case
+
+    db, seq = synthetic_track_case(12, 30.0)
+    body = seq.bodies["deformable"]
+    runs = {e: Tracker(db, body, TrackerSettings(particles=60, layers=3, refine_evals=e), seed=4)
+            .track(seq.masks[:3], seq.truth[:2]) for e in (0, 80)}
+    assert runs[80].energy[2] <= runs[0].energy[2] + 1e-9
+    assert runs[80].energy[2] < runs[0].energy[2] - 1e-6   # and on this frame it does improve

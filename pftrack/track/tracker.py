@@ -66,6 +66,7 @@ class TrackerSettings:
     virtual_std: float = 2.0          # degrees, proposal std of the virtual angles
     root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
     max_evals: int = DEFAULT_MAX_EVALS
+    refine_evals: int = 0             # apf: polish the best particle with this many Powell evaluations
     lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
@@ -221,7 +222,14 @@ class Tracker:
                                 n_particles=s.particles, n_layers=s.layers,
                                 ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
                                 extra=x0[None])
-            return r.state, r.energy, r.std, bool(r.degenerate or not np.isfinite(r.energy))
+            state, energy = r.state, r.energy
+            if s.refine_evals > 0 and np.isfinite(energy):
+                # The particles find the basin; a short local search reaches its floor, which the best
+                # of a finite sample in 16 dimensions does not (docs/results.md).
+                polished = optimize_map(objective, state, np.sqrt(np.diag(self._proposal_cov(model))),
+                                        max_evals=s.refine_evals)
+                state, energy = polished.state, polished.energy
+            return state, energy, r.std, bool(r.degenerate or not np.isfinite(energy))
         step = np.sqrt(np.diag(self._proposal_cov(model)))
         r = optimize_map(objective, x0, step, max_evals=s.max_evals)
         return r.state, r.energy, np.full(N_DOF, np.nan), not np.isfinite(r.energy)
