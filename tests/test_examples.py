@@ -114,3 +114,12 @@ def test_body_model_figure(tmp_path):
     assert iou["deformable"][1] > iou["cardboard"][1]
     img = cv2.imread(str(tmp_path / "b.png"))
     assert img is not None and img.shape[0] > img.shape[1] / 4
+
+
+def test_overlay_figure_draws_the_tracked_frames(tmp_path):
+    """The README picture: one tile per asked frame, side by side, of the video's height or less."""
+    out = tmp_path / "overlay.png"
+    printed = run_example("overlay_figure.py", "--out", out, "--frames", 3, 9, cwd=tmp_path)
+    img = cv2.imread(str(out))
+    assert img is not None and img.shape[1] == 2 * 140 and img.shape[0] > 100, img.shape
+    assert "wrote" in printed
