@@ -491,7 +491,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the gait model at the input's fps, cached in OUT_DIR/.cache)")
     t.add_argument("--body", metavar="BODY.json",
                    help="body model in the frames' pixel scale (`pftrack body build`; default: a generic "
-                        "deformable model fitted to the first silhouette's height)")
+                        "deformable model fitted to the first silhouette's height and, by the likelihood at "
+                        "the initial poses, its width)")
     t.add_argument("--out", required=True, metavar="OUT_DIR", help="output folder")
     t.add_argument("--init", metavar="auto|FILE|DIR", default="auto",
                    help="the poses of frames 0 and 1: auto (the default) finds them from the first "

@@ -480,6 +480,12 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     else:
         states0 = mirror_states(init, W) if mirrored else init
         init_record = {"kind": "file", "path": str(Path(init_path).resolve())}
+    width_factor = None
+    if not opts.body:
+        from .body.build import fit_width
+
+        body, width_factor, _ = fit_width(body, [m[:, ::-1] if mirrored else m for m in head[:INIT_FRAMES]],
+                                          states0)
     t1 = time.perf_counter()
     tracker = Tracker(db, body, settings, seed=opts.seed)
     bar = progress.bar(f"{name}: tracking", len(source))
@@ -514,7 +520,8 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         **track_record(result, settings, opts.seed, fps, body, db, t1 - t_start, t2 - t1),
         "outputs": outputs,
     }
-    run["body"]["source"] = "file" if opts.body else "default (fitted to the silhouette height)"
+    run["body"]["source"] = "file" if opts.body else "default (fitted to the silhouette height and width)"
+    run["body"]["width_factor"] = width_factor
     write_poses_csv(out_dir / "poses.csv", table)
     meta = {k: run[k] for k in ("inputs", "silhouettes", "direction", "mirrored", "mirror_convention",
                                 "fps", "seed", "settings", "body")}

@@ -409,3 +409,49 @@ def test_example_figure_script_runs(tmp_path):
                         "--frames", "0", "6"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert cv2.imread(str(out)) is not None and "IoU deformable" in r.stdout
+
+
+def _walk_seq(shape_name, n=10):
+    from pftrack.evaluation.sequences import render_validation_sequence
+    from pftrack.gait.model import load_default_gait_model
+    from pftrack.gait.sample import sample_walk
+    from pftrack.render.shapes import get_shape
+
+    walk = sample_walk(load_default_gait_model(), n, 30.0, np.random.default_rng([4, 1]))
+    return render_validation_sequence(walk, get_shape(shape_name), 30.0, height_px=200, kinds=())
+
+
+def test_widened_scales_the_distance_across_the_bones_only():
+    from pftrack.body import polygons
+    from pftrack.pose import forward_kinematics, unpack_state
+    from pftrack.videotrack import default_body
+
+    body = default_body(200.0)
+    x = np.zeros((1, 16))
+    x[0, 14:] = (100.0, 100.0)                        # upright: every bone vertical
+    for model in (body, body.scaled(1.0)):
+        p1, p2 = polygons(model, x)[0], polygons(model.widened(2.0), x)[0]
+        ang, root = unpack_state(x)
+        j = forward_kinematics(ang, root, model.lengths)[0]
+        torso = 0                                      # PARTS[0] is the torso, its bones vertical
+        cx = j[0, 0]
+        np.testing.assert_allclose(p2[torso][:, 0] - cx, 2.0 * (p1[torso][:, 0] - cx), atol=1e-6)
+        np.testing.assert_allclose(p2[torso][:, 1], p1[torso][:, 1], atol=1e-6)
+    np.testing.assert_array_equal(body.widened(1.0).local, body.local)
+
+
+@pytest.mark.parametrize("shape_name,wider", [("m_heavy", True), ("f_coat", True)])
+def test_fit_width_lowers_the_energy_on_frames_it_did_not_see(shape_name, wider):
+    from pftrack.body.build import fit_width
+    from pftrack.body.score import PoseScorer
+    from pftrack.videotrack import default_body, silhouette_height
+
+    seq = _walk_seq(shape_name)
+    body = default_body(silhouette_height(seq.masks[0]))
+    fitted, f, energies = fit_width(body, seq.masks[:2], seq.truth[:2])
+    assert (f > 1.05) == wider and len(energies) == 9
+
+    def e(m):
+        return np.mean([PoseScorer(seq.masks[t], m).score(seq.truth[t][None])[0] for t in range(2, len(seq))])
+
+    assert e(fitted) < 0.9 * e(body), (e(fitted), e(body))

@@ -402,3 +402,38 @@ def build_from_annotation(mask_png: str | Path, joints_json: str | Path, kind: s
     contours = {p: largest_contour(parts[p], f"part {p}") for p in PARTS if p not in replicate}
     source = {"type": "annotation", "mask": str(mask_png), "joints": str(joints_json)}
     return build_model(kind, contours, joints, _height(mask), K, band, source, replicate)
+
+
+#: The width factors a generic body model is fitted over (relative to its own), geometric steps of ~10 %.
+WIDTH_FACTORS = np.geomspace(0.7, 1.5, 9)
+
+
+def fit_width(model, masks, states, factors=WIDTH_FACTORS):
+    """Widen or narrow a body model to the observed silhouettes, by the likelihood.
+
+    The model's height already matches the person's (it is built or scaled to the
+    silhouette height); its width is chosen as the factor, among ``factors``, whose
+    widened model (:meth:`widened`: every contour's distance across its bones
+    scaled) has the lowest summed E_lik over the given frames at the given poses.
+
+    Parameters
+    ----------
+    model : DeformableModel or CardboardModel
+    masks : sequence of (H, W) arrays, the observed silhouettes (non-zero = person)
+    states : (F, 16) array_like, the poses of those frames (e.g. the initial ones)
+    factors : sequence of float
+
+    Returns
+    -------
+    (model, factor, energies)
+        The fitted model, its width factor and the summed energy of every factor tried.
+    """
+    from .score import PoseScorer
+
+    states = np.asarray(states, float)
+    energies = []
+    for f in factors:
+        m = model.widened(float(f))
+        energies.append(float(sum(PoseScorer(mask, m).score(x[None])[0] for mask, x in zip(masks, states))))
+    k = int(np.argmin(energies))
+    return model.widened(float(factors[k])), float(factors[k]), energies

@@ -92,6 +92,14 @@ class DeformableModel:
         return DeformableModel(self.lengths * f, self.height_px * f, self.local * f, self.weights.copy(),
                                _scaled_source(self.source, f))
 
+    def widened(self, factor: float) -> "DeformableModel":
+        """The same model with every contour's distance across its bones multiplied by ``factor``."""
+        f = _check_factor(factor)
+        local = self.local.copy()
+        local[..., 1] *= f
+        return DeformableModel(self.lengths.copy(), self.height_px, local, self.weights.copy(),
+                               _widened_source(self.source, f))
+
     def pose(self, states) -> np.ndarray:
         """(P, 5, K, 2) part contours at (P, 16) states (see :func:`pftrack.body.skinning.pose_deformable`)."""
         from .skinning import pose_deformable
@@ -136,6 +144,13 @@ class CardboardModel:
         return CardboardModel(self.lengths * f, self.height_px * f, self.trapezoids * f,
                               _scaled_source(self.source, f))
 
+    def widened(self, factor: float) -> "CardboardModel":
+        """The same model with every trapezoid's extent across its bone multiplied by ``factor``."""
+        f = _check_factor(factor)
+        t = self.trapezoids.copy()
+        t[..., 1] *= f
+        return CardboardModel(self.lengths.copy(), self.height_px, t, _widened_source(self.source, f))
+
     def pose(self, states) -> np.ndarray:
         """(P, 10, 4, 2) trapezoids at (P, 16) states (see :func:`pftrack.body.cardboard.pose_cardboard`)."""
         from .cardboard import pose_cardboard
@@ -163,6 +178,12 @@ def _scaled_source(source: dict, f: float) -> dict:
     # The source pose stays in the source frame's pixels; record how far the model has moved from it.
     s = dict(source)
     s["scale_from_source"] = float(s.get("scale_from_source", 1.0)) * f
+    return s
+
+
+def _widened_source(source: dict, f: float) -> dict:
+    s = dict(source)
+    s["width_from_source"] = float(s.get("width_from_source", 1.0)) * f
     return s
 
 
