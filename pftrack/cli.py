@@ -201,6 +201,8 @@ def cmd_track(args) -> int:
         kw["particles"] = args.particles
     if args.layers is not None:
         kw["layers"] = args.layers
+    if args.refine_evals:
+        kw["refine_evals"] = args.refine_evals
     TrackerSettings(**kw)                                  # refuse bad settings before any input
     opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
@@ -523,6 +525,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="body model kind; must match BODY.json (default: the file's kind)")
     t.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
     t.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
+    t.add_argument("--refine-evals", type=_positive_int, metavar="E",
+                   help="apf: polish the best particle with E Powell evaluations per frame (default off; "
+                        "docs/results.md measures it)")
     t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--fps", type=_positive_float, metavar="F",
                    help="frame rate (default: the video's, else the database's, else 25); a --db at another "
