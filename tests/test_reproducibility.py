@@ -3,8 +3,8 @@
 The likelihood kernel's own 1-vs-2-thread identity is tested in
 ``tests/test_likelihood.py::test_one_and_two_threads_bit_identical``; here the
 whole tracker (retrieval, local models, search, likelihood) is run on a short
-rendered synthetic walk, with both search methods. ``--jobs 1`` vs ``--jobs 2``
-arrives with the video CLI (docs/reliability.md).
+rendered synthetic walk, with both search methods. ``--jobs 1`` vs ``--jobs 2`` and
+a Dask cluster are compared in ``tests/test_batch.py``.
 """
 
 from __future__ import annotations
