@@ -528,7 +528,10 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     write_poses_json(out_dir / "poses.json", table, meta)
     plot_angles(out_dir / "angles.png", table)
     if opts.overlay != "none":
-        polys = model_contours(body, result.states, W if mirrored else None)
+        # Posed frame by frame: the outlines of a whole long video would cost ~8 kB per frame.
+        def polys(t, states=result.states, w=W if mirrored else None):
+            return model_contours(body, states[t:t + 1], w)[0]
+
         _write_overlays(out_dir, source, joints, opts.overlay, fps, polys,
                         progress.bar(f"{name}: overlay", n))
         outputs.insert(3, "overlay/" if opts.overlay == "png" else "overlay.mp4")
@@ -540,10 +543,11 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
 
 
 def _write_overlays(out_dir: Path, source, joints, kind: str, fps: float, contours=None, bar=None) -> None:
-    """``overlay/NNNNNN.png`` or ``overlay.mp4``: every frame with its pose (:func:`draw_skeleton`)."""
+    """``overlay/NNNNNN.png`` or ``overlay.mp4``: every frame with its pose (:func:`draw_skeleton`);
+    ``contours(t)`` gives frame t's model outlines."""
     def frames():
         for t, img in enumerate(source):
-            yield t, draw_skeleton(img, joints[t], None if contours is None else contours[t])
+            yield t, draw_skeleton(img, joints[t], None if contours is None else contours(t))
             if bar:
                 bar(t + 1)
 
