@@ -278,7 +278,6 @@ def cmd_compare(args) -> int:
 
 def _add_experiment_commands(sub, common) -> None:
     x = sub.add_parser("experiment", parents=[common], help="run the paper's validation protocol (Sec. 3)",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Run the paper's validation protocol (its Section 3) on mocap trials.\n\n"
                                    "Tracks seeded validation sequences (trials x body shapes, each against the\n"
                                    "database without its trial) under LD/GD x DM/CM x apf/optimizer and writes\n"
@@ -303,7 +302,6 @@ def _add_experiment_commands(sub, common) -> None:
                    help="sequences of the speed-accuracy sweep (default 3; 0 skips it)")
     x.set_defaults(func=cmd_experiment)
     c = sub.add_parser("compare", parents=[common], help="print the statistics table of an experiment",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Print the paired statistics of the conditions of an experiment's "
                                    "results.json.",
                        epilog="example:\n  pftrack compare --results exp_quick/results.json --metric jae_deg "
@@ -319,9 +317,17 @@ def _add_experiment_commands(sub, common) -> None:
 
 # -- parser ------------------------------------------------------------------------------------
 
+class _Parser(argparse.ArgumentParser):
+    """The parser of pftrack and, through ``add_subparsers`` (which makes its own class), of every
+    subcommand: descriptions and the example epilogs keep their line breaks."""
+
+    def __init__(self, *args, formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="pftrack", formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = _Parser(
+        prog="pftrack",
         description="Track the 2D pose of a walking person in side-view video.\n\n"
                     "The local models of Wang, Deng, Qiu, Xia and Wang (ICIP 2009) with an annealed\n"
                     "particle search; `pftrack COMMAND --help` describes each command.",
@@ -339,14 +345,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     db = sub.add_parser("db", parents=[common], help="build or inspect a motion database",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Build or inspect a motion database of rendered walks (poses and silhouette "
                                     "features).",
                         epilog="example:\n  pftrack db build --default --fps 30 --out default30.npz")
     dbs = db.add_subparsers(dest="db_command", metavar="SUBCOMMAND")
     dbs.required = True
     b = dbs.add_parser("build", parents=[common], help="build a motion database from mocap or the embedded gait model",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Build a motion database from mocap folders or from the embedded gait model.\n\n"
                                    "Every motion is resampled to --fps and rendered with every body shape; each\n"
                                    "row holds the 14 side-view bone angles, the root and the 150-bin silhouette\n"
@@ -371,7 +375,6 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0, help="--default: random seed (default 0)")
     b.set_defaults(func=cmd_db_build)
     i = dbs.add_parser("info", parents=[common], help="describe a motion database file",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Print the size, body shapes, frame rate and build settings of a database as "
                                    "JSON.",
                        epilog="example:\n  pftrack db info cmu30.npz")
@@ -379,7 +382,6 @@ def build_parser() -> argparse.ArgumentParser:
     i.set_defaults(func=cmd_db_info)
 
     r = sub.add_parser("render", parents=[common], help="render a mocap trial as binary silhouettes with true poses",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Render a mocap trial as binary silhouettes with its true poses.\n\n"
                                    "Writes OUT/frames/*.png, OUT/truth.csv (the poses.csv format), OUT/meta.json\n"
                                    "and, with --parts, the per-part masks OUT/parts/PART/*.png.",
@@ -400,7 +402,6 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_render)
 
     d = sub.add_parser("demo", parents=[common], help="the main job on the embedded default (no data needed)",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Track a held-out walk of the embedded gait model and print its joint angle "
                                    "error.\n\n"
                                    "Needs no data: a gait-model walk rendered with the held-out body shape\n"
@@ -415,13 +416,11 @@ def build_parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
 
     g = sub.add_parser("gait", parents=[common], help="the embedded generative gait model",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Refit the embedded generative gait model (docs/gait_model.md).",
                        epilog="example:\n  pftrack gait fit --mocap ../shared/data/cmu --out gait_model.json")
     gs = g.add_subparsers(dest="gait_command", metavar="SUBCOMMAND")
     gs.required = True
     gf = gs.add_parser("fit", parents=[common], help="fit the gait model from mocap trials",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Fit the gait model to mocap walking trials and write its coefficients as "
                                    "JSON.\n\nWithout --out it replaces the package's own gait_model.json.",
                        epilog="example:\n  pftrack gait fit --mocap ../shared/data/cmu --out gait_model.json")
@@ -430,14 +429,12 @@ def build_parser() -> argparse.ArgumentParser:
     gf.set_defaults(func=cmd_gait_fit)
 
     bo = sub.add_parser("body", parents=[common], help="build body models (deformable or cardboard)",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Build the body model of the tracked person (deformable or cardboard).",
                         epilog="example:\n  pftrack body build --from-render render_07_01 --frame 0 --out body.json")
     bos = bo.add_subparsers(dest="body_command", metavar="SUBCOMMAND")
     bos.required = True
     bb = bos.add_parser("build", parents=[common],
                         help="build a body model from a rendered frame or an annotated real frame",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Build a body model from a rendered frame or from an annotated real frame.\n\n"
                                     "--from-render takes a folder of `pftrack render --parts`; --mask and --joints\n"
                                     "a real frame's silhouette and its 15 joints (docs/body_models.md).",
@@ -455,13 +452,11 @@ def build_parser() -> argparse.ArgumentParser:
     bb.set_defaults(func=cmd_body_build)
 
     be = sub.add_parser("bench", parents=[common], help="benchmarks (print numbers, optionally JSON)",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Benchmarks that print measured numbers (JSON with --json).",
                         epilog="example:\n  pftrack bench likelihood --particles 500 --repeats 3")
     bes = be.add_subparsers(dest="bench_command", metavar="SUBCOMMAND")
     bes.required = True
     bl = bes.add_parser("likelihood", parents=[common], help="particles per second of the silhouette likelihood",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Measure how many particles per second the silhouette likelihood scores.\n\n"
                                     "Compares the numba kernel on all threads and on one thread with a per-particle\n"
                                     "OpenCV and NumPy loop (docs/performance.md).",
@@ -474,7 +469,6 @@ def build_parser() -> argparse.ArgumentParser:
     bl.set_defaults(func=cmd_bench_likelihood)
 
     t = sub.add_parser("track", parents=[common], help="track the 2D pose in frames folders and videos",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
                        epilog="example:\n  pftrack track r35_10/frames --db cmu30.npz --body body.json "
                               "--init r35_10/truth.csv --out track35_10",
                        description="Track the 2D pose of a walking person in frames folders and videos.\n\n"
@@ -542,7 +536,6 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=cmd_track)
 
     ev = sub.add_parser("evaluate", parents=[common], help="errors of a track against the true poses",
-                        formatter_class=argparse.RawDescriptionHelpFormatter,
                         description="Score a track against the true poses of the same frames.\n\n"
                                     "Prints the joint and virtual angle errors (DESIGN.md), the frames until\n"
                                     "failure and the frames per status of a poses.csv track.",
