@@ -217,20 +217,18 @@ class Tracker:
                 rng: np.random.Generator):
         """(state, energy, spread, degenerate) of one frame's MAP search."""
         s = self.settings
+        cov = self._proposal_cov(model)
+        step = np.sqrt(np.diag(cov))
         if s.method == "apf":
-            r = annealed_search(objective, x0, self._proposal_cov(model), rng,
-                                n_particles=s.particles, n_layers=s.layers,
-                                ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
-                                extra=x0[None])
+            r = annealed_search(objective, x0, cov, rng, n_particles=s.particles, n_layers=s.layers,
+                                ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink, extra=x0[None])
             state, energy = r.state, r.energy
             if s.refine_evals > 0 and np.isfinite(energy):
                 # The particles find the basin; a short local search reaches its floor, which the best
                 # of a finite sample in 16 dimensions does not (docs/results.md).
-                polished = optimize_map(objective, state, np.sqrt(np.diag(self._proposal_cov(model))),
-                                        max_evals=s.refine_evals)
+                polished = optimize_map(objective, state, step, max_evals=s.refine_evals)
                 state, energy = polished.state, polished.energy
             return state, energy, r.std, bool(r.degenerate or not np.isfinite(energy))
-        step = np.sqrt(np.diag(self._proposal_cov(model)))
         r = optimize_map(objective, x0, step, max_evals=s.max_evals)
         return r.state, r.energy, np.full(N_DOF, np.nan), not np.isfinite(r.energy)
 
