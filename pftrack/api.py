@@ -23,8 +23,8 @@ from . import __version__
 from .body import CardboardModel, DeformableModel, build_from_render, load_model, save_model
 from .database import MotionDatabase, build_database
 from .errors import ParseError, PftrackError
-from .evaluation.metrics import (FAILURE_DEG, FAILURE_RUN, frames_until_failure, per_frame_joint_error,
-                                 per_frame_virtual_error)
+from .evaluation.metrics import (EXCHANGE_MARGIN_DEG, FAILURE_DEG, FAILURE_RUN, frames_until_failure,
+                                 label_errors, per_frame_virtual_error)
 from .io import open_frame_folder, read_mask
 from .pose import N_DOF, pack_state
 from .posesio import PoseTable, read_poses_csv, write_poses_csv
@@ -131,7 +131,9 @@ def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps:
         "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px},
         "database": _database_summary(db),
         "versions": versions(),
-        "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")},
+        # The four statuses always, and any other the tracker reported (e.g. a newer tracker's).
+        "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")}
+                             | dict(sorted(counts.items())),
         "seconds": {"setup": round(setup_s, 4), "tracking": round(tracking_s, 4),
                     "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
         "frame_seconds": [round(float(s), 5) for s in result.seconds],
@@ -144,6 +146,10 @@ def _mean(a) -> float | None:
     return float(a.mean()) if a.size else None
 
 
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
 def evaluate_tables(pred: PoseTable, truth: PoseTable, n_init: int = INIT_FRAMES,
                     threshold: float = FAILURE_DEG, run: int = FAILURE_RUN) -> dict:
     """Errors of a track against the truth (``DESIGN.md`` definitions).
@@ -151,6 +157,10 @@ def evaluate_tables(pred: PoseTable, truth: PoseTable, n_init: int = INIT_FRAMES
     Frames are matched by their ``frame`` column, which must hold the same frames in both.
     Means are over the frames where both poses are known (``None`` if there is none).
     ``after_init`` leaves out frames 0 .. n_init-1, whose poses a tracker is usually given.
+    Left/right labels (DESIGN.md): over all frames, ``joint_angle_error_relabelled_deg`` is the
+    better of the two whole-track labellings and ``frames_exchanged`` the fraction of frames whose
+    error against the truth with left and right exchanged is more than 2 degrees below the error
+    against the truth (:func:`pftrack.evaluation.metrics.label_errors`).
 
     Raises
     ------
@@ -164,7 +174,8 @@ def evaluate_tables(pred: PoseTable, truth: PoseTable, n_init: int = INIT_FRAMES
         k = int(np.flatnonzero(pred.frame != truth.frame)[0])
         raise PftrackError(f"row {k + 1}: the prediction's frame {int(pred.frame[k])} is the truth's "
                            f"frame {int(truth.frame[k])}; the two files must list the same frames")
-    joint = per_frame_joint_error(pred.angles, truth.angles)
+    lab = label_errors(pred.angles, truth.angles)
+    joint = lab.per_frame
     virtual = per_frame_virtual_error(pred.angles, truth.angles)
     later = pred.frame >= n_init
     status = pred.status if pred.status is not None else [""] * len(pred)
@@ -175,15 +186,18 @@ def evaluate_tables(pred: PoseTable, truth: PoseTable, n_init: int = INIT_FRAMES
         "frames_evaluated": int(np.isfinite(joint).sum()),
         "joint_angle_error_deg": _mean(joint),
         "joint_angle_error_after_init_deg": _mean(joint[later]),
+        "joint_angle_error_relabelled_deg": _finite(lab.jae_relabelled_deg),
+        "frames_exchanged": _finite(lab.frames_exchanged),
+        "exchange_margin_deg": EXCHANGE_MARGIN_DEG,
         "virtual_angle_error_deg": _mean(virtual),
         "virtual_angle_error_after_init_deg": _mean(virtual[later]),
         "init_frames": n_init,
         "frames_until_failure": int(fail),
         "failure_rule": {"threshold_deg": threshold, "run": run},
         "frames_per_status": dict(counts),
-        "per_frame": [{"frame": int(f), "joint_deg": _mean([j]), "virtual_deg": _mean([v]),
-                       "status": s or None}
-                      for f, j, v, s in zip(pred.frame, joint, virtual, status)],
+        "per_frame": [{"frame": int(f), "joint_deg": _mean([j]), "joint_exchanged_deg": _mean([jx]),
+                       "virtual_deg": _mean([v]), "status": s or None}
+                      for f, j, jx, v, s in zip(pred.frame, joint, lab.per_frame_exchanged, virtual, status)],
     }
 
 

@@ -248,7 +248,13 @@ def cmd_evaluate(args) -> int:
     print(f"frames: {r['frames']} ({r['frames_evaluated']} with both poses known)")
     print(f"joint angle error: {deg(r['joint_angle_error_deg'])} "
           f"({deg(r['joint_angle_error_after_init_deg'])} after the {n0} initial frames)")
-    print(f"virtual angle error: {deg(r['virtual_angle_error_deg'])} "
+    print(f"  with left and right exchanged where that fits better (one relabelling of the whole track): "
+          f"{deg(r['joint_angle_error_relabelled_deg'])}")
+    fx = r["frames_exchanged"]
+    print(f"frames exchanged: {'n/a' if fx is None else f'{100 * fx:.0f} %'} (the truth with left and right "
+          f"exchanged more than {r['exchange_margin_deg']:g} deg closer)")
+    print(f"virtual angle error (hip/shoulder offsets from the root, not joints): "
+          f"{deg(r['virtual_angle_error_deg'])} "
           f"({deg(r['virtual_angle_error_after_init_deg'])} after the {n0} initial frames)")
     rule = r["failure_rule"]
     print(f"frames until failure: {r['frames_until_failure']} of {r['frames']} "
@@ -280,10 +286,19 @@ def _add_experiment_commands(sub, common) -> None:
     x = sub.add_parser("experiment", parents=[common], help="run the paper's validation protocol (Sec. 3)",
                        description="Run the paper's validation protocol (its Section 3) on mocap trials.\n\n"
                                    "Tracks seeded validation sequences (trials x body shapes, each against the\n"
-                                   "database without its trial) under LD/GD x DM/CM x apf/optimizer and writes\n"
-                                   "OUT/results.json, OUT/results.md and the figures.",
-                       epilog="example:\n  pftrack experiment --mocap ../shared/data/cmu --quick --out exp_quick")
-    x.add_argument("--mocap", required=True, metavar="DIR", help="mocap folder (trials.csv, AMC+ASF)")
+                                   "database without every trial of its subject, or with --holdout trial without\n"
+                                   "its trial) under LD/GD x DM/CM x apf/optimizer and writes OUT/results.json,\n"
+                                   "OUT/results.md and the figures. Every error is reported as labelled, with the\n"
+                                   "better left/right labelling of the whole track, and by the frames exchanged.",
+                       epilog="examples:\n  pftrack experiment --mocap ../shared/data/cmu --quick --out exp_quick\n"
+                              "  pftrack experiment --mocap ../shared/data/cmu ../shared/data/cmu-more "
+                              "--holdout subject --fps 30 --jobs 2 --out exp30")
+    x.add_argument("--mocap", required=True, nargs="+", metavar="DIR",
+                   help="mocap folder(s) (trials.csv, AMC+ASF); trial names must be unique across them")
+    x.add_argument("--holdout", choices=("subject", "trial"), default="subject",
+                   help="subject: track each sequence against the database without any trial of its "
+                        "subject, sequences stratified over subjects (default; needs two subjects); "
+                        "trial: without its own trial only")
     x.add_argument("--out", required=True, metavar="DIR", help="output folder")
     x.add_argument("--fps", type=int, choices=(120, 30), default=30,
                    help="120: the 120 fps trials at 120 fps (the paper); 30: all trials resampled (default)")
@@ -308,8 +323,11 @@ def _add_experiment_commands(sub, common) -> None:
                               "s_per_frame")
     c.add_argument("--results", required=True, metavar="results.json", help="written by `pftrack experiment`")
     c.add_argument("--metric", nargs="+", default=["jae_deg"],
-                   choices=("jae_deg", "vae_deg", "frames_until_failure", "s_per_frame"),
-                   help="metrics to show (default jae_deg)")
+                   choices=("jae_deg", "jae_relabelled_deg", "frames_exchanged", "vae_deg",
+                            "frames_until_failure", "s_per_frame"),
+                   help="metrics to show (default jae_deg; jae_relabelled_deg: with the better left/right "
+                        "labelling of each track; frames_exchanged: fraction of frames with left and right "
+                        "exchanged)")
     c.add_argument("--write-report", action="store_true",
                    help="also rewrite results.md and the figures beside results.json from it")
     c.set_defaults(func=cmd_compare)

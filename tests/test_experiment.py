@@ -165,22 +165,331 @@ def test_compare_missing_file_is_one_line_error(tmp_path, capsys):
 
 
 def test_swap_table_separates_label_swaps_from_tracking_errors():
-    """A track equal to the truth with left and right exchanged is all swap; a noisy one is none."""
+    """A track equal to the truth with left and right exchanged is all exchange; a noisy one is none."""
     from pftrack.evaluation.swaps import swap_table
 
-    t = np.arange(30)
-    truth = np.zeros((30, 10))
-    truth[:, 2] = 25 * np.sin(t / 5.0)          # l_thigh
-    truth[:, 4] = -25 * np.sin(t / 5.0)         # r_thigh, opposite phase
-    truth[:, 3], truth[:, 5] = -20 + 10 * np.cos(t / 5.0), -20 - 10 * np.cos(t / 5.0)
-    swapped = truth.copy()
-    swapped[:, [2, 3, 4, 5]] = truth[:, [4, 5, 2, 3]]
+    truth = _walk_truth(30)
     noisy = truth + 1.0
     res = {"sequences": [{"truth_joint_angles": truth.tolist(),
-                          "results": {"A": {"joint_angles": swapped.tolist()},
+                          "results": {"A": {"joint_angles": _exchanged(truth).tolist()},
                                       "B": {"joint_angles": noisy.tolist()}}}]}
     tab = swap_table(res)
-    expect = np.abs(swapped - truth)[2:].mean()
-    assert tab["A"]["jae_deg"] == pytest.approx(expect) and tab["A"]["jae_up_to_swap_deg"] == pytest.approx(0.0)
-    assert tab["B"]["jae_deg"] == pytest.approx(1.0) and tab["B"]["jae_up_to_swap_deg"] == pytest.approx(1.0)
-    assert tab["B"]["swapped_frames"] == 0.0 and 0.5 < tab["A"]["swapped_frames"] <= 1.0
+    expect = np.abs(_exchanged(truth) - truth)[2:].mean()
+    assert tab["A"]["jae_deg"] == pytest.approx(expect) and tab["A"]["jae_relabelled_deg"] == pytest.approx(0.0)
+    assert tab["B"]["jae_deg"] == pytest.approx(1.0) and tab["B"]["jae_relabelled_deg"] == pytest.approx(1.0)
+    assert tab["B"]["frames_exchanged"] == 0.0 and 0.5 < tab["A"]["frames_exchanged"] <= 1.0
+    assert tab["A"]["sequences_exchanged"] == 1 and tab["B"]["sequences_exchanged"] == 0
+
+
+# -- left/right labels: the three figures (DESIGN.md) ------------------------------------------
+
+def _walk_truth(n: int) -> np.ndarray:
+    """(n, 10) joint angles whose left and right legs and arms swing in opposite phase."""
+    t = np.arange(n)
+    truth = np.zeros((n, 10))
+    truth[:, 0] = 5.0
+    truth[:, 2], truth[:, 4] = 25 * np.sin(t / 5.0), -25 * np.sin(t / 5.0)        # thighs
+    truth[:, 3], truth[:, 5] = -20 + 10 * np.cos(t / 5.0), -20 - 10 * np.cos(t / 5.0)  # shins
+    truth[:, 6], truth[:, 8] = -15 * np.sin(t / 5.0), 15 * np.sin(t / 5.0)        # upper arms
+    return truth
+
+
+def _exchanged(a: np.ndarray) -> np.ndarray:
+    """Left and right exchanged by hand (thighs, shins, upper arms, forearms)."""
+    b = a.copy()
+    b[:, [2, 3, 4, 5, 6, 7, 8, 9]] = a[:, [4, 5, 2, 3, 8, 9, 6, 7]]
+    return b
+
+
+def test_label_errors_hand_cases():
+    from pftrack.evaluation.metrics import label_errors
+
+    # Two frames: thighs +-20 deg (exchanging them costs 2 * 40 / 10 = 8 deg per frame).
+    truth = np.zeros((2, 10))
+    truth[:, 2], truth[:, 4] = 20.0, -20.0
+    same = label_errors(truth, truth)
+    assert (same.jae_deg, same.jae_relabelled_deg, same.frames_exchanged) == (0.0, 0.0, 0.0)
+    ex = label_errors(_exchanged(truth), truth)
+    assert ex.jae_deg == pytest.approx(8.0) and ex.jae_relabelled_deg == 0.0 and ex.frames_exchanged == 1.0
+    assert ex.per_frame.tolist() == pytest.approx([8.0, 8.0]) and ex.per_frame_exchanged.tolist() == [0.0, 0.0]
+    # Exchanged in the second of the two frames only: 4 deg either way, half the frames exchanged.
+    half = label_errors(np.stack([truth[0], _exchanged(truth)[1]]), truth)
+    assert (half.jae_deg, half.jae_relabelled_deg, half.frames_exchanged) == (4.0, 4.0, 0.5)
+    # The 2 deg margin: thighs 5 and 4 against a truth of 4 and 5 are 0.2 deg as labelled and 0 deg
+    # exchanged, closer by less than the margin, so the frame is not exchanged.
+    near = np.zeros((1, 10))
+    near[0, 2], near[0, 4] = 4.0, 5.0
+    est = near.copy()
+    est[0, 2], est[0, 4] = 5.0, 4.0
+    assert label_errors(est, near).frames_exchanged == 0.0
+    # Thighs -20 and 7 against a truth of 4 and -20: as labelled (24 + 27) / 10 = 5.1 deg, exchanged
+    # (0 + 3) / 10 = 0.3 deg.
+    far = np.zeros((1, 10))
+    far[0, 2], far[0, 4] = 4.0, -20.0
+    est = np.zeros((1, 10))
+    est[0, 2], est[0, 4] = -20.0, 7.0
+    f = label_errors(est, far)
+    assert f.jae_deg == pytest.approx(5.1) and f.jae_relabelled_deg == pytest.approx(0.3)
+    assert f.frames_exchanged == 1.0
+
+
+def test_label_errors_whole_track_relabelling_and_unknown_frames():
+    """The relabelled error is one labelling of the whole track, not the per-frame minimum."""
+    from pftrack.evaluation.metrics import label_errors
+
+    truth = _walk_truth(40)
+    est = truth.copy()
+    est[20:] = _exchanged(truth)[20:]                 # the labels change halfway
+    lab = label_errors(est, truth)
+    e = np.abs(est - truth).mean(1)
+    e_x = np.abs(est - _exchanged(truth)).mean(1)
+    assert lab.jae_deg == pytest.approx(e.mean())
+    assert lab.jae_relabelled_deg == pytest.approx(min(e.mean(), e_x.mean()))
+    assert lab.jae_relabelled_deg > 1.0                  # the per-frame minimum would be 0
+    assert lab.frames_exchanged == pytest.approx(np.mean(e_x < e - 2.0))
+    assert 0.4 <= lab.frames_exchanged <= 0.5        # the second half, less the frames where legs cross
+    est[3] = np.nan                                   # an unknown frame counts in none of the three
+    lab2 = label_errors(est, truth)
+    keep = np.arange(40) != 3
+    assert lab2.jae_deg == pytest.approx(e[keep].mean())
+    assert lab2.frames_exchanged == pytest.approx(np.mean((e_x < e - 2.0)[keep]))
+    assert np.isnan(label_errors(np.full((2, 10), np.nan), truth[:2]).jae_relabelled_deg)
+
+
+# -- leave-subject-out -------------------------------------------------------------------------
+
+def test_choose_sequences_by_subject_is_balanced_seeded_and_excludes():
+    from pftrack.errors import PftrackError
+    from pftrack.evaluation.protocol import choose_sequences_by_subject
+
+    subj = {"a_1": "a", "a_2": "a", "a_3": "a", "b_1": "b", "b_2": "b", "c_1": "c"}
+    shapes = ["s1", "s2"]
+    got = choose_sequences_by_subject(subj, shapes, 5, seed=1, exclude_trials=["a_1"])
+    assert got == choose_sequences_by_subject(dict(reversed(subj.items())), shapes, 5, seed=1,
+                                              exclude_trials=["a_1"])
+    assert len(set(got)) == 5 and all(t != "a_1" for t, _ in got)
+    counts = sorted(sum(subj[t] == s for t, _ in got) for s in "abc")
+    assert counts == [1, 2, 2]
+    # c has only 2 candidates: 7 sequences are 3 + 2 + 2 whatever the seed; 6 are 2 + 2 + 2.
+    for seed in range(5):
+        got7 = choose_sequences_by_subject(subj, shapes, 7, seed=seed)
+        assert sorted(sum(subj[t] == s for t, _ in got7) for s in "abc") == [2, 2, 3]
+        got6 = choose_sequences_by_subject(subj, shapes, 6, seed=seed)
+        assert [sum(subj[t] == s for t, _ in got6) for s in "abc"] == [2, 2, 2]
+    with pytest.raises(PftrackError, match="two subjects"):
+        choose_sequences_by_subject({"a_1": "a", "a_2": "a"}, shapes, 2, seed=0)
+    with pytest.raises(PftrackError, match="only 12"):
+        choose_sequences_by_subject(subj, shapes, 13, seed=0)
+
+
+def _fake_db(path, trials: dict, shapes, frames: int = 12):
+    """A small database on disk with one sequence per (trial, shape); smooth made-up poses."""
+    from pftrack.database import MotionDatabase, SequenceInfo
+
+    seqs, angles, k = [], [], 0
+    for m in trials:
+        for sh in shapes:
+            t = np.arange(frames) + 3 * k
+            a = np.zeros((frames, 14))
+            a[:, 2], a[:, 4] = 20 * np.sin(t / 4.0), -20 * np.sin(t / 4.0)
+            a[:, 3], a[:, 5] = -10 + 5 * np.cos(t / 4.0), -10 - 5 * np.cos(t / 4.0)
+            a += 0.1 * np.random.default_rng(k).standard_normal(a.shape)
+            angles.append(a)
+            seqs.append(SequenceInfo(f"{m}/{sh}", m, sh, 30.0, k * frames, frames))
+            k += 1
+    n = k * frames
+    db = MotionDatabase(np.concatenate(angles).astype(np.float32), np.zeros((n, 2), np.float32),
+                        np.zeros((n, 150), np.float32), np.repeat(np.arange(k), frames).astype(np.int32),
+                        np.tile(np.arange(frames), k).astype(np.int32), np.ones((k, 14), np.float32),
+                        seqs, 30.0, {})
+    db.save(path)
+    return db
+
+
+@pytest.fixture()
+def fake_protocol(tmp_path, monkeypatch):
+    """run_experiment on a fake database of subjects a, b, c with the tracking replaced by a stub that
+    records the database each track got and returns the truth, exchanged from frame 4 on."""
+    from types import SimpleNamespace
+
+    from pftrack.evaluation import protocol
+    from pftrack.evaluation.metrics import label_errors
+    from pftrack.evaluation.sequences import RenderedSequence
+    from pftrack.render.shapes import default_shapes
+
+    subj = {"a_1": "a", "a_2": "a", "b_1": "b", "b_2": "b", "b_3": "b", "c_1": "c"}
+    shapes = [s.name for s in default_shapes()[:2]]
+    _fake_db(tmp_path / "db.npz", subj, shapes)
+    truth = np.zeros((12, 16))
+    truth[:, :10] = _walk_truth(12)
+    seen = []
+
+    def sequence(task):
+        return RenderedSequence(name=f"{task['trial']}/{task['shape']}", motion=task["trial"], shape=task["shape"],
+                                fps=30.0, masks=np.zeros((12, 4, 4), np.uint8), truth=truth,
+                                joints=np.zeros((12, 15, 2)))
+
+    def track_one(db, seq, settings, seed, model_kind, global_model=None):
+        seen.append((seq.motion, list(db.motions)))
+        est = truth.copy()
+        est[4:, :10] = _exchanged(truth[:, :10])[4:]
+        return {**label_errors(est[2:], truth[2:]).figures(), "vae_deg": 0.0, "frames_until_failure": 12,
+                "s_per_frame": 0.01, "per_frame_joint_error": [0.0] * 12, "per_frame_virtual_error": [0.0] * 12,
+                "joint_angles": protocol._round(est[:, :10], 2), "status_counts": {"ok": 10, "relabel": 2},
+                "calibration": None}
+
+    monkeypatch.setattr(protocol, "eligible_trials",
+                        lambda mocap, fps: [SimpleNamespace(trial=t, subject=s) for t, s in subj.items()])
+    monkeypatch.setattr(protocol, "_sequence", sequence)
+    monkeypatch.setattr(protocol, "_track_one", track_one)
+
+    def run(holdout, out="exp"):
+        seen.clear()
+        cfg = protocol.ExperimentConfig(mocap=[str(tmp_path / "m1"), str(tmp_path / "m2")], n_sequences=5,
+                                        n_shapes=2, db=str(tmp_path / "db.npz"), apf_budgets=[[8, 1]],
+                                        optimizer_budgets=[8], speed_sequences=1, holdout=holdout,
+                                        exclude_tuning=False)
+        protocol.run_experiment(cfg, tmp_path / out, log=lambda m: None)
+        return json.loads((tmp_path / out / "results.json").read_text()), list(seen)
+
+    return SimpleNamespace(run=run, subjects=subj, dir=tmp_path)
+
+
+def test_subject_holdout_never_puts_the_subjects_trials_in_the_database(fake_protocol):
+    subj = fake_protocol.subjects
+    r, seen = fake_protocol.run("subject")
+    assert r["config"]["holdout"] == "subject" and r["config"]["trial_subjects"] == subj
+    assert len(seen) == 5 * 8 + 2                       # 8 conditions per sequence, 2 budgets
+    for trial, motions in seen:
+        assert motions and not {m for m in motions if subj[m] == subj[trial]}, (trial, motions)
+        assert set(motions) == {m for m in subj if subj[m] != subj[trial]}
+    chosen = [s["subject"] for s in r["sequences"]]
+    assert sorted(chosen.count(x) for x in "abc") == [1, 2, 2]
+    for s in r["sequences"]:
+        assert s["subject"] == subj[s["trial"]]
+        kept = [m for m in subj if subj[m] != s["subject"]]
+        assert s["db_motions"] == len(kept) and s["db_rows"] == len(kept) * 2 * 12
+
+
+def test_trial_holdout_removes_only_the_trial(fake_protocol):
+    subj = fake_protocol.subjects
+    r, seen = fake_protocol.run("trial")
+    assert r["config"]["holdout"] == "trial"
+    for trial, motions in seen:
+        assert set(motions) == set(subj) - {trial}
+    for s in r["sequences"]:
+        assert s["db_rows"] == (len(subj) - 1) * 2 * 12
+
+
+def test_results_carry_the_three_figures_and_statuses(fake_protocol):
+    r, _ = fake_protocol.run("subject")
+    for s in r["sequences"]:
+        x = s["results"]["LD+DM/apf"]
+        # Frames 2-11 scored, exchanged from 4: 8 of 10; relabelled, only frames 2 and 3 are wrong.
+        assert x["frames_exchanged"] == pytest.approx(8 / 10)
+        assert 0 < x["jae_relabelled_deg"] < x["jae_deg"] / 4
+    d = r["summary"]["LD+DM/apf"]
+    assert d["frames_exchanged_mean"] == pytest.approx(0.8) and d["sequences_exchanged"] == 5
+    assert d["status_counts"] == {"ok": 50, "relabel": 10}
+    assert {c["metric"] for c in r["statistics"]} >= {"jae_deg", "jae_relabelled_deg", "frames_exchanged"}
+    from pftrack.evaluation.report import render_markdown
+
+    text = render_markdown(r)
+    assert "best left/right labelling" in text and "80 % (5 of 5)" in text and "relabel 10" in text
+    assert "leave-subject-out" in text
+    assert all(f"| {s['name']} | {s['subject']} | 12 |" in text for s in r["sequences"])
+
+
+def test_old_results_without_the_new_keys_still_report(fake_protocol, capsys):
+    """A results.json written before holdout and the left/right figures: recomputed from the angles."""
+    from pftrack.cli import main
+    from pftrack.evaluation.protocol import load_results
+
+    r, _ = fake_protocol.run("trial")
+    old = json.loads(json.dumps(r))
+    old["config"]["mocap"] = old["config"]["mocap"][0]          # one folder, as a string
+    for k in ("holdout", "trial_subjects"):
+        del old["config"][k]
+    for s in old["sequences"]:
+        del s["subject"], s["db_motions"]
+        for x in s["results"].values():
+            del x["jae_relabelled_deg"], x["frames_exchanged"]
+    for d in old["summary"].values():
+        for k in [k for k in d if "relabelled" in k or "exchanged" in k]:
+            del d[k]
+    old["statistics"] = [c for c in old["statistics"] if c["metric"] not in ("jae_relabelled_deg", "frames_exchanged")]
+    path = fake_protocol.dir / "old" / "results.json"
+    path.parent.mkdir()
+    path.write_text(json.dumps(old))
+    back = load_results(path)
+    for s_new, s_old in zip(r["sequences"], back["sequences"]):
+        for n, x in s_new["results"].items():
+            assert s_old["results"][n]["jae_relabelled_deg"] == pytest.approx(x["jae_relabelled_deg"], abs=0.01)
+            assert s_old["results"][n]["frames_exchanged"] == pytest.approx(x["frames_exchanged"])
+    assert back["summary"]["LD+DM/apf"]["sequences_exchanged"] == 5
+    rel = [c for c in back["statistics"] if c["metric"] == "jae_relabelled_deg"]
+    assert len(rel) == 8
+    assert main(["compare", "--results", str(path), "--metric", "jae_relabelled_deg", "frames_exchanged"]) == 0
+    o = capsys.readouterr().out
+    assert "jae_relabelled_deg" in o and "frames_exchanged" in o and "trial held out" in o
+    assert main(["--quiet", "compare", "--results", str(path), "--write-report"]) == 0
+    text = (path.parent / "results.md").read_text()
+    assert "without its trial" in text and "80 % (5 of 5)" in text
+
+
+# -- the command line --------------------------------------------------------------------------
+
+def test_experiment_parses_several_mocap_folders_and_holdout(tmp_path):
+    from pftrack.cli import build_parser
+    from pftrack.evaluation.experiment_cli import config_from_args
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    args = build_parser().parse_args(["experiment", "--mocap", str(a), str(b), "--out", "o", "--holdout", "trial"])
+    assert args.mocap == [str(a), str(b)] and args.holdout == "trial"
+    cfg = config_from_args(args)
+    assert cfg.mocap == [str(a), str(b)] and cfg.holdout == "trial"
+    args = build_parser().parse_args(["experiment", "--mocap", str(a), "--out", "o", "--quick"])
+    assert args.holdout == "subject" and config_from_args(args).holdout == "subject"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["experiment", "--mocap", str(a), "--out", "o", "--holdout", "shape"])
+
+
+def test_experiment_refuses_a_trial_name_in_two_folders(tmp_path, capsys):
+    from pftrack.cli import main
+
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "07_01.bvh").write_text("")
+    assert main(["experiment", "--mocap", str(tmp_path / "a"), str(tmp_path / "b"), "--out",
+                 str(tmp_path / "o"), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert "07_01" in err and "unique" in err and len(err.strip().splitlines()) == 1
+
+
+def test_evaluate_reports_the_three_figures(tmp_path, capsys):
+    from pftrack.api import evaluate_tables
+    from pftrack.cli import main
+    from pftrack.posesio import PoseTable, write_poses_csv
+
+    n = 10
+    truth = np.zeros((n, 14))
+    truth[:, 2], truth[:, 4] = 20.0, -20.0
+    pred = truth.copy()
+    pred[6:, 2], pred[6:, 4] = -20.0, 20.0                  # exchanged in the last 4 frames
+    tabs = [PoseTable(frame=np.arange(n), time_s=np.arange(n) / 30.0, angles=a, joints=np.zeros((n, 15, 2)))
+            for a in (pred, truth)]
+    r = evaluate_tables(*tabs)
+    assert r["joint_angle_error_deg"] == pytest.approx(8.0 * 4 / 10)
+    assert r["joint_angle_error_relabelled_deg"] == pytest.approx(8.0 * 4 / 10)   # 4 of 10 frames: keep labels
+    assert r["frames_exchanged"] == pytest.approx(0.4)
+    assert r["per_frame"][9]["joint_exchanged_deg"] == 0.0 and r["per_frame"][0]["joint_exchanged_deg"] == 8.0
+    write_poses_csv(tmp_path / "pred.csv", tabs[0])
+    write_poses_csv(tmp_path / "truth.csv", tabs[1])
+    assert main(["evaluate", "--pred", str(tmp_path / "pred.csv"), "--truth", str(tmp_path / "truth.csv"),
+                 "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["frames_exchanged"] == pytest.approx(0.4) and j["joint_angle_error_relabelled_deg"] == pytest.approx(3.2)
+    assert main(["evaluate", "--pred", str(tmp_path / "pred.csv"), "--truth", str(tmp_path / "truth.csv")]) == 0
+    o = capsys.readouterr().out
+    assert "frames exchanged: 40 %" in o and "3.20 deg" in o and "not joints" in o

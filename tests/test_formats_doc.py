@@ -171,7 +171,8 @@ def test_experiment_results_fields(small_run, monkeypatch):
     seq = render_validation_sequence(walk, default_shapes()[0], 30.0, height_px=100,
                                      kinds=("deformable", "cardboard"))
     monkeypatch.setattr(protocol, "eligible_trials",
-                        lambda mocap, fps: [SimpleNamespace(trial=m) for m in small_run.db.motions])
+                        lambda mocap, fps: [SimpleNamespace(trial=m, subject=f"s{k}")
+                                            for k, m in enumerate(small_run.db.motions)])
     monkeypatch.setattr(protocol, "_sequence", lambda task: seq)
     cfg = protocol.ExperimentConfig(mocap=str(small_run.dir), n_sequences=2, n_shapes=1,
                                     db=str(small_run.dir / "db.npz"), particles=8, layers=1, max_evals=8,

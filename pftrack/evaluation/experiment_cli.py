@@ -12,9 +12,11 @@ def config_from_args(args):
 
     over = {"fps": float(args.fps), "jobs": args.jobs, "seed": args.seed, "n_sequences": args.sequences,
             "frames": args.frames, "n_shapes": args.shapes, "db": args.db, "particles": args.particles,
-            "layers": args.layers, "max_evals": args.max_evals, "speed_sequences": args.speed_sequences}
-    if not Path(args.mocap).is_dir():
-        raise PftrackError(f"mocap folder not found: {args.mocap}")
+            "layers": args.layers, "max_evals": args.max_evals, "speed_sequences": args.speed_sequences,
+            "holdout": args.holdout}
+    for folder in args.mocap:
+        if not Path(folder).is_dir():
+            raise PftrackError(f"mocap folder not found: {folder}")
     if args.quick:
         if args.fps != 30:
             raise PftrackError("--quick runs at 30 fps; leave out --fps 120")
@@ -36,7 +38,7 @@ def run_experiment_command(args, log=print) -> int:
     md = write_report(results, args.out)
     log(f"wrote {Path(args.out) / 'results.json'}, {md} and {len(figs)} figures "
         f"({results['seconds_total']:.0f} s)")
-    print(format_table(results["statistics"], metrics=("jae_deg",)))
+    print(format_table(results["statistics"], metrics=("jae_deg", "jae_relabelled_deg")))
     return 0
 
 
@@ -46,9 +48,10 @@ def compare_command(path: str, metrics=("jae_deg",)) -> str:
 
     r = load_results(path)
     n = len(r["sequences"])
+    held = r["config"].get("holdout", "trial")   # files before the option held out the trial
     head = (f"{path}: {n} validation sequences at {r['config']['fps']:g} fps"
-            f"{' (--quick)' if r['config'].get('quick') else ''}; paired over sequences, d = A - B "
-            "(negative: A lower)\n")
+            f"{' (--quick)' if r['config'].get('quick') else ''}, {held} held out; paired over sequences, "
+            "d = A - B (negative: A lower)\n")
     return head + format_table(r["statistics"], metrics=tuple(metrics))
 
 

@@ -124,20 +124,33 @@ def comparison_plan() -> list[tuple[str, str, str]]:
     return plan
 
 
-METRICS = (("jae_deg", "joint angle error (deg)"), ("vae_deg", "virtual angle error (deg)"),
+METRICS = (("jae_deg", "joint angle error (deg)"),
+           ("jae_relabelled_deg", "joint angle error, best left/right labelling (deg)"),
+           ("frames_exchanged", "fraction of frames with left and right exchanged"),
+           ("vae_deg", "virtual angle error (deg)"),
            ("frames_until_failure", "frames until failure"), ("s_per_frame", "seconds per frame"))
 
 
-def all_comparisons(results: dict, seed: int = 0) -> list[dict]:
+def all_comparisons(results: dict, seed: int = 0, metrics=None) -> list[dict]:
     """Every planned comparison for every metric, from the per-sequence numbers of ``results``.
 
     Holm adjustment is applied per metric over the 8 comparisons of the plan.
+
+    Parameters
+    ----------
+    results : dict
+        The content of ``results.json``.
+    seed : int
+        Seed of the bootstrap's Generator.
+    metrics : names from ``METRICS`` (default: all of them, in that order)
     """
     from .protocol import per_sequence
 
     rng = np.random.default_rng(seed)
     out = []
     for metric, label in METRICS:
+        if metrics is not None and metric not in metrics:
+            continue
         rows = []
         for family, a, b in comparison_plan():
             r = paired_comparison(per_sequence(results, a, metric), per_sequence(results, b, metric),
