@@ -253,9 +253,9 @@ def cmd_evaluate(args) -> int:
     fx = r["frames_exchanged"]
     print(f"frames exchanged: {'n/a' if fx is None else f'{100 * fx:.0f} %'} (the truth with left and right "
           f"exchanged more than {r['exchange_margin_deg']:g} deg closer)")
-    print(f"virtual angle error (hip/shoulder offsets from the root, not joints): "
-          f"{deg(r['virtual_angle_error_deg'])} "
-          f"({deg(r['virtual_angle_error_after_init_deg'])} after the {n0} initial frames)")
+    print(f"virtual angle error: {deg(r['virtual_angle_error_deg'])} "
+          f"({deg(r['virtual_angle_error_after_init_deg'])} after the {n0} initial frames; "
+          "the hip and shoulder offsets from the root, not joints)")
     rule = r["failure_rule"]
     print(f"frames until failure: {r['frames_until_failure']} of {r['frames']} "
           f"(failure: joint error above {rule['threshold_deg']:g} deg for {rule['run']} frames)")
@@ -290,9 +290,9 @@ def _add_experiment_commands(sub, common) -> None:
                                    "its trial) under LD/GD x DM/CM x apf/optimizer and writes OUT/results.json,\n"
                                    "OUT/results.md and the figures. Every error is reported as labelled, with the\n"
                                    "better left/right labelling of the whole track, and by the frames exchanged.",
-                       epilog="examples:\n  pftrack experiment --mocap ../shared/data/cmu --quick --out exp_quick\n"
-                              "  pftrack experiment --mocap ../shared/data/cmu ../shared/data/cmu-more "
-                              "--holdout subject --fps 30 --jobs 2 --out exp30")
+                       epilog="example:\n  pftrack experiment --mocap ../shared/data/cmu ../shared/data/cmu-more "
+                              "--holdout subject --fps 30 --jobs 2 --out exp30\n"
+                              "  pftrack experiment --mocap ../shared/data/cmu --quick --out exp_quick")
     x.add_argument("--mocap", required=True, nargs="+", metavar="DIR",
                    help="mocap folder(s) (trials.csv, AMC+ASF); trial names must be unique across them")
     x.add_argument("--holdout", choices=("subject", "trial"), default="subject",

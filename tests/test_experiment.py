@@ -93,6 +93,19 @@ def test_quick_run_files_and_structure(quick_run):
     assert len(r["sequences"]) == 3
     trials = [s["trial"] for s in r["sequences"]]
     assert not set(trials) & set(r["config"]["excluded_tuning_trials"])
+    # Leave-subject-out over subjects 07 and 35: 3 sequences are 2 + 1, and each database lacks the
+    # subject's trials, so it is smaller than the whole.
+    subj = r["config"]["trial_subjects"]
+    assert r["config"]["holdout"] == "subject" and set(subj.values()) == {"07", "35"}
+    assert sorted([s["subject"] for s in r["sequences"]].count(x) for x in ("07", "35")) == [1, 2]
+    n_shapes = len(r["config"]["shapes"])
+    for s in r["sequences"]:
+        assert s["subject"] == subj[s["trial"]] == s["trial"].split("_")[0]
+        assert s["db_motions"] == sum(v != s["subject"] for v in subj.values())
+        assert 0 < s["db_rows"] < r["config"]["db_rows"]
+        assert r["config"]["db_sequences"] == len(subj) * n_shapes
+        for x in s["results"].values():
+            assert x["jae_relabelled_deg"] <= x["jae_deg"] + 1e-9 and 0 <= x["frames_exchanged"] <= 1
     for s in r["sequences"]:
         assert s["frames"] == len(s["truth_joint_angles"])
         for n in names:
