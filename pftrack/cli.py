@@ -333,6 +333,40 @@ def _add_experiment_commands(sub, common) -> None:
     c.set_defaults(func=cmd_compare)
 
 
+# -- analyse (gait report from a track) ----------------------------------------------------------
+
+def cmd_analyse(args) -> int:
+    from .analysis.files import analyse_track
+
+    for k, d in enumerate(args.track_dirs):
+        out = None
+        if args.out:
+            out = Path(args.out) / (Path(d).resolve().name or f"track{k}") if len(args.track_dirs) > 1 \
+                else Path(args.out)
+        doc = analyse_track(d, out, stature_m=args.stature_m, fps=args.fps)
+        where = out or Path(doc["source"]).parent
+        _say(args, f"{d}: {len(doc['cycles'])} cycles, cadence {doc['cadence_steps_per_min']} steps/min; "
+                   f"wrote {where}/gait.json, gait.csv, cycles.png, report.html")
+    return 0
+
+
+def _add_analyse_command(sub, common) -> None:
+    a = sub.add_parser("analyse", parents=[common], help="gait events, parameters and curves of tracks",
+                       description="Write a gait report (events, cycles, parameters, knee and hip curves) of tracks.\n\n"
+                                   "Reads each TRACK_DIR's poses.csv (and run.json: frame rate, walking direction,\n"
+                                   "where left/right come from) and writes gait.json, gait.csv, cycles.png and\n"
+                                   "report.html beside it or into --out (docs/gait_analysis.md).",
+                       epilog="example:\n  pftrack analyse track35_10 --stature-m 1.75")
+    a.add_argument("track_dirs", nargs="+", metavar="TRACK_DIR",
+                   help="`pftrack track` output folder (or a poses.csv file)")
+    a.add_argument("--out", metavar="DIR", help="output folder (several inputs: DIR/NAME/; default: beside the poses)")
+    a.add_argument("--stature-m", type=_positive_float, metavar="H",
+                   help="the subject's standing height in metres: step length and speed in metres too")
+    a.add_argument("--fps", type=_positive_float, metavar="F",
+                   help="frame rate (default: run.json's, else from the time_s column)")
+    a.set_defaults(func=cmd_analyse)
+
+
 # -- parser ------------------------------------------------------------------------------------
 
 class _Parser(argparse.ArgumentParser):
@@ -563,6 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print JSON, with the per-frame errors")
     ev.set_defaults(func=cmd_evaluate)
     _add_experiment_commands(sub, common)
+    _add_analyse_command(sub, common)
     return p
 
 
