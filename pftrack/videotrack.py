@@ -527,6 +527,15 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
                                 "fps", "seed", "settings", "body")}
     write_poses_json(out_dir / "poses.json", table, meta)
     plot_angles(out_dir / "angles.png", table)
+    try:  # the gait report beside the poses; its failure must not lose them
+        from .analysis.files import analyse_and_write
+        from .analysis.report import GAIT_FILES
+
+        analyse_and_write(table, fps, run, out_dir / "poses.csv", out_dir)
+        outputs[3:3] = GAIT_FILES
+    except Exception as e:  # noqa: BLE001 - any failure of the analysis is only a warning here
+        if warn:
+            warn(f"warning: {name}: no gait analysis written ({e})")
     if opts.overlay != "none":
         # Posed frame by frame: the outlines of a whole long video would cost ~8 kB per frame.
         def polys(t, states=result.states, w=W if mirrored else None):

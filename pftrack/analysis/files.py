@@ -90,10 +90,20 @@ def analyse_track(path: str | Path, out_dir: str | Path | None = None, stature_m
         fps = (run or {}).get("fps") or fps_from_times(table.time_s)
     if fps is None or not math.isfinite(float(fps)):
         raise PftrackError(f"{poses}: cannot tell the frame rate (no run.json, no time_s): pass --fps")
+    return analyse_and_write(table, float(fps), run, poses, out_dir if out_dir is not None else poses.parent,
+                             stature_m)
+
+
+def analyse_and_write(table, fps: float, run: dict | None, poses: str | Path, out_dir: str | Path,
+                      stature_m: float | None = None) -> dict:
+    """Analyse a PoseTable (``run``: its track's ``run.json`` content or None) and write the gait files.
+
+    Returns the ``gait.json`` document. ``pftrack track`` calls this beside each input's poses.csv.
+    """
     source, note = labels_from_run(run)
     g = analyse_poses(table, float(fps), direction=(run or {}).get("direction"), stature_m=stature_m,
                       labels_source=source, labels_note=note)
     g.source = str(poses)
     doc = to_json(g)
-    write_gait_outputs(doc, Path(out_dir) if out_dir is not None else poses.parent)
+    write_gait_outputs(doc, out_dir)
     return doc
