@@ -8,7 +8,8 @@ a legend, so it can be read without the text:
   components of the true motion (3D axes);
 - ``fig6d_conditions.png``: mean joint angle error vs frame for LD/GD x DM/CM,
   one panel per search method;
-- ``box_methods.png``: per-sequence joint angle errors of each condition;
+- ``box_methods.png``: per-sequence joint angle errors of each condition, as labelled and
+  with the better left/right labelling;
 - ``speed_accuracy.png``: joint angle error vs seconds per frame for both
   methods at several particle / evaluation budgets.
 """
@@ -143,8 +144,15 @@ def fig_box(results: dict, path: Path) -> Path:
     ax.set_xticks(range(1, len(names) + 1), names, rotation=20, fontsize=9)
     for patch, name in zip(bp["boxes"], names):
         patch.set_facecolor(METHOD_COLORS[name.split("/")[1]]); patch.set_alpha(0.35)
-    for k, d in enumerate(data):
-        ax.scatter(np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d)), d, s=10, color="k", zorder=3)
+    from .protocol import per_sequence
+
+    for k, (d, name) in enumerate(zip(data, names)):
+        x = np.full(len(d), k + 1) + np.linspace(-0.12, 0.12, len(d))
+        ax.scatter(x, d, s=10, color="k", zorder=3)
+        # The same sequences with their better left/right labelling (DESIGN.md): a cross below a dot
+        # is error that a relabelling of the whole track removes.
+        ax.scatter(x, per_sequence(results, name, "jae_relabelled_deg"), s=14, marker="x", color="tab:green",
+                   lw=0.9, zorder=4)
     ax.set_yscale("log")
     from matplotlib.ticker import FormatStrFormatter
     ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
@@ -153,7 +161,9 @@ def fig_box(results: dict, path: Path) -> Path:
     ax.grid(alpha=0.3, axis="y")
     from matplotlib.patches import Patch
     ax.legend(handles=[Patch(color=METHOD_COLORS[m], alpha=0.35, label=METHOD_LABELS[m]) for m in METHOD_COLORS]
-              + [ax.scatter([], [], s=10, color="k", label="one sequence")], fontsize=8)
+              + [ax.scatter([], [], s=10, color="k", label="one sequence, as labelled"),
+                 ax.scatter([], [], s=14, marker="x", color="tab:green", lw=0.9,
+                            label="the same, better left/right labelling")], fontsize=8)
     ax.set_title(f"Per-sequence joint angle error by condition (n = {len(results['sequences'])} sequences; "
                  "box = quartiles, triangle = mean)")
     _save(fig, path)
