@@ -29,12 +29,17 @@ def labels_from_run(run: dict | None) -> tuple[str, str]:
     return "automatic", AUTO_NOTE
 
 
-def fps_from_times(time_s: np.ndarray) -> float | None:
-    """The frame rate implied by a poses.csv ``time_s`` column (median step), None if it cannot tell."""
-    t = np.asarray(time_s, float)
-    d = np.diff(t[np.isfinite(t)])
-    d = d[d > 0]
-    return float(1.0 / np.median(d)) if len(d) else None
+def fps_from_times(frame: np.ndarray, time_s: np.ndarray) -> float | None:
+    """The frame rate implied by a poses.csv's ``frame`` and ``time_s`` columns (None if they cannot tell).
+
+    Frames over seconds between the first and the last timed row, to 6 significant digits (the
+    precision of the file's numbers).
+    """
+    f, t = np.asarray(frame, float), np.asarray(time_s, float)
+    ok = np.isfinite(t)
+    if ok.sum() < 2 or t[ok][-1] <= t[ok][0]:
+        return None
+    return float(f"{(f[ok][-1] - f[ok][0]) / (t[ok][-1] - t[ok][0]):.6g}")
 
 
 def resolve_poses(path: str | Path) -> tuple[Path, dict | None]:
@@ -87,7 +92,7 @@ def analyse_track(path: str | Path, out_dir: str | Path | None = None, stature_m
     poses, run = resolve_poses(path)
     table = read_poses_csv(poses)
     if fps is None:
-        fps = (run or {}).get("fps") or fps_from_times(table.time_s)
+        fps = (run or {}).get("fps") or fps_from_times(table.frame, table.time_s)
     if fps is None or not math.isfinite(float(fps)):
         raise PftrackError(f"{poses}: cannot tell the frame rate (no run.json, no time_s): pass --fps")
     return analyse_and_write(table, float(fps), run, poses, out_dir if out_dir is not None else poses.parent,
