@@ -10,7 +10,9 @@ held out (``holdout``):
   walker; the sequences are chosen stratified over subjects (as equal a count
   per subject as ``n`` allows);
 - ``"trial"``: only the sequence's own trial (any shape) is removed, so other
-  walks of the same person stay in the database (the paper's protocol). The tracker starts from the true first two frames. Every sequence is
+  walks of the same person stay in the database (the paper's protocol).
+
+The tracker starts from the true first two frames. Every sequence is
 tracked under 8 conditions: dynamics LD (local AR(2)) / GD (global AR(2)) ×
 body model DM (deformable) / CM (cardboard) × search method ``apf`` /
 ``optimizer``. A smaller speed–accuracy sweep tracks the first few sequences
@@ -21,7 +23,8 @@ Two settings: ``fps=120`` (the paper's rate; only the trials recorded at
 resampled, database at 30 fps).
 
 Trials used to choose the tracker's defaults (``pftrack.evaluation.tuning``)
-are never validation sequences (they stay in the database).
+are never validation sequences (they stay in the database, but for the
+sequences of their own subject under ``holdout="subject"``).
 
 The output, ``results.json`` (written atomically), holds the configuration,
 the per-sequence and per-condition metrics (with the per-frame errors and the

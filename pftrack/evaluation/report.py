@@ -93,7 +93,7 @@ def render_markdown(results: dict) -> str:
     subjects = sorted({str(s) for s in (c.get("trial_subjects") or {}).values()})
     of_subjects = f" of subjects {', '.join(subjects)}" if subjects else ""
     folders = ", ".join(f"`{m}`" for m in mocap_folders(c["mocap"]))
-    held = ("without every trial of its subject (leave-subject-out)" if holdout == "subject"
+    held = ("without every trial of its subject, leave-subject-out," if holdout == "subject"
             else "without its trial (other trials of the same subject stay in it)")
     lines = [f"# Experiment results ({c['fps']:g} fps{', --quick' if c.get('quick') else ''})", "",
              f"Generated from `results.json` ({results['created']}), total {_f(results.get('seconds_total') or float('nan'), 0)} s.",
