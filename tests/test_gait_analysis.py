@@ -286,3 +286,45 @@ def test_mocap_events_alternate_and_give_a_normal_stance():
         assert all(a != b for a, b in zip(kinds, kinds[1:])), kinds
     stance = [c.stance_pct for c in ref.analysis.cycles]
     assert stance and all(55 < s < 70 for s in stance)
+
+
+def test_a_walk_too_short_for_a_cycle_still_gets_its_files(tmp_path):
+    from pftrack.analysis.files import analyse_track
+
+    write_poses_csv(tmp_path / "poses.csv", walk_table(14, fps=15.0))
+    doc = analyse_track(tmp_path, fps=15.0)
+    assert doc["cycles"] == [] and doc["cadence_steps_per_min"] is None
+    assert doc["curves"]["left"]["knee_flexion_deg"] == {"mean": [], "sd": []}
+    for name in ("gait.json", "gait.csv", "cycles.png", "report.html"):
+        assert (tmp_path / name).is_file()
+
+
+def test_pftrack_track_writes_the_gait_report_and_survives_its_failure(tmp_path, monkeypatch):
+    from pftrack.analysis import files
+    from pftrack.database import build_database
+    from pftrack.outputs import write_render
+    from pftrack.render.renderer import render_sequence
+    from pftrack.render.shapes import default_shapes
+    from pftrack.sources import default_motions
+    from pftrack.synthetic import synthetic_walk
+    from pftrack.videotrack import TrackOptions, track_inputs
+
+    write_render(tmp_path / "render", render_sequence(synthetic_walk(24), default_shapes()[0], height_px=100),
+                 source="synthetic walk")
+    build_database(default_motions(2, 1.0, 30.0, seed=0), default_shapes()[:1], fps=30.0).save(tmp_path / "db.npz")
+    opts = TrackOptions(db=str(tmp_path / "db.npz"), init=str(tmp_path / "render" / "truth.csv"),
+                        settings={"particles": 8, "layers": 1}, argv=["track"])
+    track_inputs([str(tmp_path / "render" / "frames")], tmp_path / "t", opts)
+    run = json.loads((tmp_path / "t" / "run.json").read_text())
+    assert {"gait.json", "gait.csv", "cycles.png", "report.html"} <= set(run["outputs"])
+    assert json.loads((tmp_path / "t" / "gait.json").read_text())["labels_source"] == "user"
+
+    def broken(*a, **k):
+        raise ValueError("boom")
+
+    monkeypatch.setattr(files, "analyse_poses", broken)
+    warnings = []
+    opts.force = True
+    track_inputs([str(tmp_path / "render" / "frames")], tmp_path / "t2", opts, warn=warnings.append)
+    assert (tmp_path / "t2" / "poses.csv").is_file() and not (tmp_path / "t2" / "gait.json").exists()
+    assert any("no gait analysis" in w and "boom" in w for w in warnings)

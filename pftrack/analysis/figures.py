@@ -48,7 +48,12 @@ def cycles_figure_png(doc: dict, dpi: int = 80) -> bytes:
         ax.set_xlim(0, 100)
         ax.tick_params(labelsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper left")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7, loc="upper left")
+    else:
+        for ax in axes:
+            ax.text(50, 0.5, "no complete gait cycle", ha="center", va="center", fontsize=9,
+                    transform=ax.get_xaxis_transform())
     fig.text(0.5, 0.005, "dashed: toe off  dotted: other leg's heel strike  band: ± sd",
              ha="center", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))

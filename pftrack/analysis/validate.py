@@ -138,13 +138,14 @@ def signed_errors(ref: list[GaitEvent], est: list[GaitEvent], kind: str) -> list
     return out
 
 
-def _track_table(d: Path):
-    from ..fileio import read_json
+def _track_table(path: Path):
+    """The poses, frame rate (None if unknown) and direction of a track folder or a poses file."""
     from ..posesio import read_poses_csv
+    from .files import resolve_poses
 
-    table = read_poses_csv(d / "poses.csv")
-    run = read_json(d / "run.json") if (d / "run.json").is_file() else {}
-    return table, float(run.get("fps") or 0) or None, run.get("direction")
+    poses, run = resolve_poses(path)
+    run = run or {}
+    return read_poses_csv(poses), float(run.get("fps") or 0) or None, run.get("direction")
 
 
 COLUMNS = [("heel_strike_mae_frames", "HS MAE (fr)", "{:.2f}"), ("toe_off_mae_frames", "TO MAE (fr)", "{:.2f}"),
@@ -228,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--trials", nargs="+", metavar="TRIAL", help="trials (default: all)")
     p.add_argument("--fps", type=float, default=30.0, help="frame rate of the analysed true poses (default 30)")
     p.add_argument("--track", nargs="+", default=[], metavar="TRIAL=DIR",
-                   help="`pftrack track` output folders of rendered trials (poses.csv, run.json)")
+                   help="`pftrack track` output folders of rendered trials (poses.csv, run.json), or poses files "
+                        "(e.g. the render's truth.csv)")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
     p.add_argument("--lags", nargs=2, type=float, metavar=("HS", "TO"),
                    help="heel-strike and toe-off timing corrections, %% of stride (default: the shipped ones)")
