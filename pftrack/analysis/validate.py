@@ -10,9 +10,10 @@ Run::
     python -m pftrack.analysis.validate --mocap ../shared/data/cmu ../shared/data/cmu-more \\
         --trials 07_01 35_10 39_01 [--track 35_10=t_35_10 ...] [--json validation.json]
 
-Columns: event timing mean absolute error in frames at ``--fps`` (heel strike, toe off), cadence %
-error, stance % error (points), knee and hip flexion mean-curve RMSE (degrees), each averaged over
-both legs.
+Columns: event timing mean absolute error in frames at ``--fps`` (heel strike, toe off), mocap events
+without an analysis event within 0.25 s, cadence % error, then per leg (averaged over both legs) the
+absolute errors of mean stance % (points), step time (s) and step length (m, the mocap's leg length
+times the error in leg lengths), and the RMSE of the mean knee and hip flexion curves (degrees).
 """
 
 from __future__ import annotations
@@ -120,6 +121,10 @@ def compare(ref: Reference, g: GaitAnalysis, fps: float) -> dict:
             "cadence_error_pct": 100.0 * abs(gc - rc) / rc if rc > 0 else float("nan"),
             "stance_error_pts": _side_mean(lambda s: abs(g_sum[s]["stance_pct"] - r_sum[s]["stance_pct"])),
             "stance_mocap_pct": _side_mean(lambda s: r_sum[s]["stance_pct"]),
+            "stride_time_error_s": _side_mean(lambda s: abs(g_sum[s]["stride_time_s"] - r_sum[s]["stride_time_s"])),
+            "step_time_error_s": _side_mean(lambda s: abs(g_sum[s]["step_time_s"] - r_sum[s]["step_time_s"])),
+            "step_length_error_m": _side_mean(lambda s: abs(g_sum[s]["step_length_leg"] - r_sum[s]["step_length_leg"])
+                                              * ref.analysis.leg_length),
             "knee_rmse_deg": _side_mean(lambda s: rmse(s, "knee_flexion_deg")),
             "hip_rmse_deg": _side_mean(lambda s: rmse(s, "hip_flexion_deg"))}
 
@@ -150,7 +155,8 @@ def _track_table(path: Path):
 
 COLUMNS = [("heel_strike_mae_frames", "HS MAE (fr)", "{:.2f}"), ("toe_off_mae_frames", "TO MAE (fr)", "{:.2f}"),
            ("events_missed", "missed", "{:d}"), ("cadence_error_pct", "cadence err %", "{:.2f}"),
-           ("stance_error_pts", "stance err (pts)", "{:.2f}"), ("knee_rmse_deg", "knee RMSE (°)", "{:.2f}"),
+           ("stance_error_pts", "stance err (pts)", "{:.2f}"), ("step_time_error_s", "step time err (s)", "{:.3f}"),
+           ("step_length_error_m", "step length err (m)", "{:.3f}"), ("knee_rmse_deg", "knee RMSE (°)", "{:.2f}"),
            ("hip_rmse_deg", "hip RMSE (°)", "{:.2f}")]
 
 
