@@ -23,6 +23,29 @@ def default_weights(kind: str) -> tuple[float, float, float]:
     return CARDBOARD_WEIGHTS if kind == "cardboard" else DEFAULT_WEIGHTS
 
 
+def huber_energy(energy, k: float) -> np.ndarray:
+    """Huber's loss of a Gaussian energy ``E = d^2 / 2`` (d the Mahalanobis distance).
+
+    Equal to ``E`` for ``d <= k`` and ``k d - k^2 / 2`` beyond, so a pose that the
+    silhouette supports but the local models (learned from other people) find
+    unlikely pays a linear, not a quadratic, price.
+
+    Parameters
+    ----------
+    energy : array_like
+        Gaussian energies (non-negative).
+    k : float
+        Mahalanobis distance where the loss turns linear.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    e = np.asarray(energy, float)
+    d = np.sqrt(2.0 * np.maximum(e, 0.0))
+    return np.where(d <= k, e, k * d - 0.5 * k * k)
+
+
 @dataclass
 class Objective:
     """The energy of one frame, vectorised over candidate states.
@@ -38,6 +61,9 @@ class Objective:
     x_prev, x_prev2 : (10,) arrays
         The previous two estimates' joint angles.
     weights : (a, b, c)
+    robust_k : float or None
+        Mahalanobis distance beyond which E_static and E_dyn grow linearly instead of
+        quadratically (Huber); None keeps the paper's Gaussian energies.
     """
 
     likelihood: object
@@ -46,6 +72,7 @@ class Objective:
     x_prev: np.ndarray
     x_prev2: np.ndarray
     weights: tuple[float, float, float] = DEFAULT_WEIGHTS
+    robust_k: float | None = None
 
     def terms(self, states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(E_lik, E_static, E_dyn), each (P,)."""
@@ -61,5 +88,7 @@ class Objective:
         """O for each of the (P, 16) states: (P,); non-finite states get +inf."""
         a, b, c = self.weights
         e_lik, e_static, e_dyn = self.terms(states)
+        if self.robust_k is not None:
+            e_static, e_dyn = huber_energy(e_static, self.robust_k), huber_energy(e_dyn, self.robust_k)
         o = a * e_lik + b * e_static + c * e_dyn
         return np.where(np.isfinite(o), o, np.inf)

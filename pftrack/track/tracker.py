@@ -38,6 +38,7 @@ from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAULT_SHRINK,
                   annealed_search)
+from .labels import GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 
@@ -67,9 +68,11 @@ class TrackerSettings:
     root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
     max_evals: int = DEFAULT_MAX_EVALS
     refine_evals: int = 0             # apf: polish the best particle with this many Powell evaluations
+    robust_k: float = 0.0             # Huber threshold (Mahalanobis) of E_static and E_dyn; 0: Gaussian
     lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
+    relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -93,6 +96,9 @@ class TrackResult:
     seconds : (F,) wall time per frame
     joints : (F, 15, 2) joint positions of the estimates
     settings : dict
+    relabelled : dict
+        Limb group (``legs``, ``arms``) -> frames whose left/right labels the
+        track-level decision exchanged (their ``ok`` status becomes ``relabel``).
     """
 
     states: np.ndarray
@@ -102,6 +108,7 @@ class TrackResult:
     seconds: np.ndarray
     joints: np.ndarray
     settings: dict = field(default_factory=dict)
+    relabelled: dict = field(default_factory=dict)
 
     def to_table(self, fps: float) -> PoseTable:
         """The track as a :class:`~pftrack.posesio.PoseTable` (for ``poses.csv``)."""
@@ -299,7 +306,8 @@ class Tracker:
                 x0[N_JOINT_ANGLES:N_BONES] = x1[N_JOINT_ANGLES:N_BONES]
                 x0[N_BONES:] = x1[N_BONES:] + (com - prev_mask_com if prev_mask_com is not None else 0.0)
                 lik = self.scorer_factory(mask, self.body)
-                obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights)
+                obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights,
+                                robust_k=s.robust_k or None)
                 x, e, spread, degenerate = self._search(obj, x0, model_t, rng)
                 if inspect is not None:
                     inspect(t, obj, x0, x)
@@ -309,6 +317,7 @@ class Tracker:
                 if degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min)):
                     st = "lost"
                     x_re, e_re, spread_re, degenerate_re = self._reinit(cache, t, x1, x0, lik, rng)
+                    x_re, spread_re = _continuous_labels(obj, x_re, spread_re)
                     if not degenerate_re and e_re < e:
                         x, e, spread, st = x_re, e_re, spread_re, "reinit"
                         e_lik = float(np.asarray(lik(x[None]))[0])
@@ -324,13 +333,16 @@ class Tracker:
                 progress(t)
         if not states:
             raise PftrackError("no frames to track")
-        S = np.array(states)
+        S, spread = np.array(states), np.array(spreads)
+        relabelled = {}
+        if s.relabel:
+            S, spread, relabelled = _consistent_track(S, spread, status, float(self.db.fps))
         joints = np.full((len(S), 15, 2), np.nan)
         good = np.isfinite(S).all(axis=1)
         if good.any():
             joints[good] = self.body.joints(S[good])
-        return TrackResult(S, np.array(spreads), np.array(energies), status, np.array(seconds),
-                           joints, settings=asdict(s) | {"seed": self.seed})
+        return TrackResult(S, spread, np.array(energies), status, np.array(seconds),
+                           joints, settings=asdict(s) | {"seed": self.seed}, relabelled=relabelled)
 
     def _reinit(self, cache, t, x1, x0, lik, rng):
         """Re-initialise from the best silhouette-chunk match, searching with the static prior only."""
@@ -339,5 +351,34 @@ class Tracker:
         prior = self._prior(rows)
         start = x0.copy()
         start[:N_BONES] = self._db_angles[rows[0], :N_BONES]
-        obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights)
+        obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights,
+                        robust_k=s.robust_k or None)
         return self._search(obj, start, None, rng)
+
+
+def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The labelling of a re-initialised pose that continues the track's motion.
+
+    The silhouette chunk cannot tell left from right, so each of the four labellings
+    (legs, arms exchanged or not) is scored by the frame's full objective, whose
+    dynamics term measures how each limb moved into the frame from the last estimates.
+    """
+    variants = label_variants(x)
+    k = int(np.argmin(obj(variants)))
+    legs, arms = bool(k // 2), bool(k % 2)
+    return variants[k], relabel(spread, legs=legs, arms=arms)
+
+
+def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float):
+    """Apply the track-level labelling decision of each limb group; statuses say where."""
+    relabelled = {}
+    for group in GROUPS:
+        flip = consistent_labels(S, group, fps=fps)
+        if flip.any():
+            S[flip] = relabel(S[flip], **{group: True})
+            spread[flip] = relabel(spread[flip], **{group: True})
+            for t in np.flatnonzero(flip):
+                if status[t] == "ok":
+                    status[t] = "relabel"
+        relabelled[group] = [int(t) for t in np.flatnonzero(flip)]
+    return S, spread, relabelled
