@@ -328,3 +328,20 @@ def test_pftrack_track_writes_the_gait_report_and_survives_its_failure(tmp_path,
     track_inputs([str(tmp_path / "render" / "frames")], tmp_path / "t2", opts, warn=warnings.append)
     assert (tmp_path / "t2" / "poses.csv").is_file() and not (tmp_path / "t2" / "gait.json").exists()
     assert any("no gait analysis" in w and "boom" in w for w in warnings)
+
+
+def test_validate_command_prints_truth_and_track_rows(tmp_path, capsys):
+    cmu = require_cmu()
+    from pftrack.analysis.validate import main, truth_table
+    from pftrack.mocap.load import find_trials
+    from pftrack.sideview import to_camera
+
+    trial = {t.trial: t for t in find_trials(cmu)}["35_10"]
+    write_poses_csv(tmp_path / "truth.csv", truth_table(to_camera(trial.load()), 30.0))
+    assert main(["--mocap", str(cmu), "--trials", "35_10", "--track", f"35_10={tmp_path / 'truth.csv'}",
+                 "--json", str(tmp_path / "v.json")]) == 0
+    out = capsys.readouterr().out
+    assert "| 35_10 | truth |" in out and "| 35_10 | track |" in out
+    rows = json.loads((tmp_path / "v.json").read_text())
+    assert rows[0]["heel_strike_mae_frames"] == pytest.approx(rows[1]["heel_strike_mae_frames"], abs=0.05)
+    assert main(["--mocap", str(cmu), "--trials", "no_such_trial"]) == 2

@@ -11,7 +11,8 @@ Run::
         --trials 07_01 35_10 39_01 [--track 35_10=t_35_10 ...] [--json validation.json]
 
 Columns: event timing mean absolute error in frames at ``--fps`` (heel strike, toe off), mocap events
-without an analysis event within 0.25 s, cadence % error, then per leg (averaged over both legs) the
+without an analysis event of their leg and kind within 0.25 s (and of their kind on either leg: blind
+to a left/right exchange), cadence % error, then per leg (averaged over both legs) the
 absolute errors of mean stance % (points), step time (s) and step length (m, the mocap's leg length
 times the error in leg lengths), and the RMSE of the mean knee and hip flexion curves (degrees).
 """
@@ -75,13 +76,16 @@ def truth_table(motion_cam, fps: float):
     return PoseTable.from_angles(sm.angles, sm.root, sm.lengths, fps=fps)
 
 
-def event_errors(ref: list[GaitEvent], est: list[GaitEvent], fps: float) -> dict[str, list[float]]:
+def event_errors(ref: list[GaitEvent], est: list[GaitEvent], fps: float,
+                 either_side: bool = False) -> dict[str, list[float]]:
     """Per kind, |time error| in frames at ``fps`` of each mocap event matched to the nearest estimate
-    of its side and kind within :data:`MATCH_WINDOW_S`; a mocap event without one counts as missed."""
+    of its side (of either side with ``either_side``: blind to a left/right exchange) and kind within
+    :data:`MATCH_WINDOW_S`; a mocap event without one counts as missed."""
     out: dict[str, list[float]] = {k: [] for k in KINDS}
     out["missed"] = []
     for e in ref:
-        cands = [abs(x.time_s - e.time_s) for x in est if x.side == e.side and x.kind == e.kind]
+        cands = [abs(x.time_s - e.time_s) for x in est
+                 if (either_side or x.side == e.side) and x.kind == e.kind]
         d = min(cands) if cands else math.inf
         if d <= MATCH_WINDOW_S:
             out[e.kind].append(d * fps)
@@ -98,8 +102,7 @@ def _side_mean(f) -> float:
 
 def compare(ref: Reference, g: GaitAnalysis, fps: float) -> dict:
     """The comparison row of an analysis against the mocap reference."""
-    errs = event_errors(ref.events, [e for e in g.events], fps)
-    # Analysis events carry times from their own first frame; both start at time 0 here.
+    errs = event_errors(ref.events, g.events, fps)  # both start at time 0: frame 0 of the trial
     r_sum = {s: side_summary(ref.analysis.cycles, s) for s in SIDES}
     g_sum = {s: side_summary(g.cycles, s) for s in SIDES}
     rc, gc = cadence_steps_per_min(ref.analysis.cycles), cadence_steps_per_min(g.cycles)
@@ -116,7 +119,7 @@ def compare(ref: Reference, g: GaitAnalysis, fps: float) -> dict:
     return {"heel_strike_mae_frames": mae(errs["heel_strike"]), "toe_off_mae_frames": mae(errs["toe_off"]),
             "events_matched": len(errs["heel_strike"]) + len(errs["toe_off"]),
             "events_missed": len(errs["missed"]),
-            "heel_strike_bias_frames": mae([e.time_s for e in []]),  # filled below
+            "events_missed_either_leg": len(event_errors(ref.events, g.events, fps, either_side=True)["missed"]),
             "cadence_mocap": rc, "cadence": gc,
             "cadence_error_pct": 100.0 * abs(gc - rc) / rc if rc > 0 else float("nan"),
             "stance_error_pts": _side_mean(lambda s: abs(g_sum[s]["stance_pct"] - r_sum[s]["stance_pct"])),
@@ -154,7 +157,7 @@ def _track_table(path: Path):
 
 
 COLUMNS = [("heel_strike_mae_frames", "HS MAE (fr)", "{:.2f}"), ("toe_off_mae_frames", "TO MAE (fr)", "{:.2f}"),
-           ("events_missed", "missed", "{:d}"), ("cadence_error_pct", "cadence err %", "{:.2f}"),
+           ("events_missed", "missed", "{:d}"), ("events_missed_either_leg", "missed (either leg)", "{:d}"), ("cadence_error_pct", "cadence err %", "{:.2f}"),
            ("stance_error_pts", "stance err (pts)", "{:.2f}"), ("step_time_error_s", "step time err (s)", "{:.3f}"),
            ("step_length_error_m", "step length err (m)", "{:.3f}"), ("knee_rmse_deg", "knee RMSE (°)", "{:.2f}"),
            ("hip_rmse_deg", "hip RMSE (°)", "{:.2f}")]
@@ -208,8 +211,6 @@ def run_validation(mocap: list[str], trials: list[str] | None, fps: float, track
             tfps = tfps or fps
             gt = analyse_poses(table, tfps, direction=direction, lags_pct=lags_pct)
             rows.append({"trial": name, "poses": "track", "fps": tfps} | compare(ref, gt, tfps))
-    for r in rows:
-        r.pop("heel_strike_bias_frames", None)
     return rows
 
 
