@@ -528,10 +528,11 @@ def build_parser() -> argparse.ArgumentParser:
                                    "frame10 after frame9), a video file OpenCV can read, or a folder holding\n"
                                    "several of these. Frames that are binary masks are used as they are, others\n"
                                    "are segmented against a median background. One input writes\n"
-                                   "OUT_DIR/poses.csv, poses.json, angles.png and run.json; several write them\n"
-                                   "under OUT_DIR/NAME/, and OUT_DIR/summary.json lists each input as done,\n"
-                                   "skipped or failed. Finished inputs are skipped on a re-run (--force to\n"
-                                   "redo). File formats: docs/formats.md.")
+                                   "OUT_DIR/poses.csv, poses.json, angles.png, run.json and the gait report\n"
+                                   "(gait.json, gait.csv, cycles.png, report.html: see `pftrack analyse`);\n"
+                                   "several write them under OUT_DIR/NAME/, and OUT_DIR/summary.json lists\n"
+                                   "each input as done, skipped or failed. Finished inputs are skipped on a\n"
+                                   "re-run (--force to redo). File formats: docs/formats.md.")
     t.add_argument("inputs", nargs="+", metavar="INPUT",
                    help="frames folder, video file, or a folder of those")
     t.add_argument("--db", metavar="DB.npz",
