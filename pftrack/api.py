@@ -27,7 +27,7 @@ from .evaluation.metrics import (EXCHANGE_MARGIN_DEG, FAILURE_DEG, FAILURE_RUN, 
                                  label_errors, per_frame_virtual_error)
 from .io import open_frame_folder, read_mask
 from .pose import N_DOF, pack_state
-from .posesio import PoseTable, read_poses_csv, write_poses_csv
+from .posesio import STATUSES, PoseTable, read_poses_csv, write_poses_csv
 from .render.shapes import default_shapes, holdout_shape
 from .sources import default_motions
 from .track.tracker import TrackerSettings, TrackResult, Tracker
@@ -132,8 +132,10 @@ def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps:
         "database": _database_summary(db),
         "versions": versions(),
         # The four statuses always, and any other the tracker reported (e.g. a newer tracker's).
-        "frames_per_status": {s: counts.get(s, 0) for s in ("ok", "lost", "reinit", "no_silhouette")}
+        "frames_per_status": {s: counts.get(s, 0) for s in STATUSES}
                              | dict(sorted(counts.items())),
+        # Every change of left/right labels the tracker made (docs/tracking.md, "Labels").
+        "labels": result.labels or {"relabelled": {}, "start_repairs": []},
         "seconds": {"setup": round(setup_s, 4), "tracking": round(tracking_s, 4),
                     "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
         "frame_seconds": [round(float(s), 5) for s in result.seconds],

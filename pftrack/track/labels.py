@@ -26,12 +26,14 @@ GROUPS = {
     "arms": (("l_upper_arm", "r_upper_arm"), ("l_forearm", "r_forearm"), ("v_l_shoulder", "v_r_shoulder")),
 }
 
-# Viterbi costs, in units of the second difference's noise (chosen on the tuning sequences,
-# docs/tracking.md): a second difference of the limb angles costs (r / SIGMA)^2 up to CAP
-# (one wild frame must not force an exchange), and every change of labelling SWITCH_COST.
+# Viterbi costs, in units of the second difference's noise: a second difference of the limb
+# differences costs (r / SIGMA)^2 up to CAP (one wild frame must not force an exchange), and every
+# change of labelling SWITCH_COST[group]. The arms swing less than the legs, so their bounce stands
+# less above the noise and a change of their labels must pay more. Chosen on truth tracks with
+# exchanges cut in and noise added (docs/tracking.md, "Labels").
 DEFAULT_SIGMA_DEG = 4.0
 DEFAULT_CAP = 25.0
-DEFAULT_SWITCH_COST = 6.0
+SWITCH_COST = {"legs": 10.0, "arms": 20.0}
 
 
 def swap_index(group: str) -> np.ndarray:
@@ -68,17 +70,22 @@ def label_variants(state: np.ndarray) -> np.ndarray:
 
 
 def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Acceleration (deg / frame^2) through three samples at frames t2 < t1 < t0, spacing allowed."""
+    """Constant-velocity residual of the newest of three samples at frames t2 < t1 < t0, per frame.
+
+    With unit spacing this is the second difference y0 - 2 y1 + y2. Across a gap the
+    miss of the extrapolation is divided by the gap once (not squared, as an
+    acceleration would be), so that a jump to the exchanged pose inside a few lost
+    frames still stands out.
+    """
     y0, y1, y2 = y
     t0, t1, t2 = t
-    v1 = wrap_deg(y0 - y1) / (t0 - t1)
     v2 = wrap_deg(y1 - y2) / (t1 - t2)
-    return 2.0 * (v1 - v2) / (t0 - t2)
+    return (wrap_deg(y0 - y1) - v2 * (t0 - t1)) / (t0 - t1)
 
 
 def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float = 30.0,
                       sigma: float = DEFAULT_SIGMA_DEG, cap: float = DEFAULT_CAP,
-                      switch_cost: float = DEFAULT_SWITCH_COST) -> np.ndarray:
+                      switch_cost: float | None = None) -> np.ndarray:
     """Per frame, whether ``group``'s labels must be exchanged for the smoothest motion (Viterbi).
 
     Only the left-minus-right difference of each limb angle changes under the
@@ -101,7 +108,9 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
         sampling step h > 1, at least the first 2h.
     fps : float
         Frame rate of the track.
-    sigma, cap, switch_cost : float
+    sigma, cap : float
+    switch_cost : float, optional
+        Default ``SWITCH_COST[group]``.
 
     Returns
     -------
@@ -110,6 +119,7 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     """
     s = np.asarray(states, float)
     out = np.zeros(len(s), bool)
+    switch_cost = SWITCH_COST[group] if switch_cost is None else float(switch_cost)
     (l1, r1), (l2, r2) = [(BONE_INDEX[a], BONE_INDEX[b]) for a, b in GROUPS[group][:2]]
     with np.errstate(invalid="ignore"):
         diff = np.stack([wrap_deg(s[:, l1] - s[:, r1]), wrap_deg(s[:, l2] - s[:, r2])], axis=1) / np.sqrt(2.0)

@@ -40,6 +40,7 @@ from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAU
                   annealed_search)
 from .labels import GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
+from .start import repair_start_pose
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 
 METHODS = ("apf", "optimizer")
@@ -68,11 +69,12 @@ class TrackerSettings:
     root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
     max_evals: int = DEFAULT_MAX_EVALS
     refine_evals: int = 0             # apf: polish the best particle with this many Powell evaluations
-    robust_k: float = 0.0             # Huber threshold (Mahalanobis) of E_static and E_dyn; 0: Gaussian
+    robust_k: float = 5.0             # Huber threshold (Mahalanobis) of E_static and E_dyn; 0: Gaussian
     lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
     relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
+    repair_start: bool = True         # check each limb of the start poses (start.repair_start_pose)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -96,9 +98,11 @@ class TrackResult:
     seconds : (F,) wall time per frame
     joints : (F, 15, 2) joint positions of the estimates
     settings : dict
-    relabelled : dict
-        Limb group (``legs``, ``arms``) -> frames whose left/right labels the
-        track-level decision exchanged (their ``ok`` status becomes ``relabel``).
+    labels : dict
+        What the tracker changed in the labels, for ``run.json``: ``relabelled``,
+        limb group (``legs``, ``arms``) -> frames whose left/right labels the
+        track-level decision exchanged (their ``ok`` status becomes ``relabel``);
+        ``start_repairs``, the limbs of the start poses that were repaired.
     """
 
     states: np.ndarray
@@ -108,7 +112,7 @@ class TrackResult:
     seconds: np.ndarray
     joints: np.ndarray
     settings: dict = field(default_factory=dict)
-    relabelled: dict = field(default_factory=dict)
+    labels: dict = field(default_factory=dict)
 
     def to_table(self, fps: float) -> PoseTable:
         """The track as a :class:`~pftrack.posesio.PoseTable` (for ``poses.csv``)."""
@@ -270,6 +274,7 @@ class Tracker:
         model_next: ARModel | None = None
         prediction = None
         ok_energies: deque[float] = deque(maxlen=s.lost_window)    # E_lik of the latest good frames
+        repairs: list[dict] = []
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
@@ -286,7 +291,12 @@ class Tracker:
                 raise PftrackError("frames 0 and 1 must show the person: tracking starts from their poses")
             if t < 2:
                 x = init[t].copy()
-                e_lik = float(np.asarray(self.scorer_factory(mask, self.body)(x[None]))[0])
+                lik = self.scorer_factory(mask, self.body)
+                if s.repair_start:                                                        # robust start
+                    region = self._db_angles[self._nearest(cache.query(t, None)), :N_BONES]
+                    x, reps = repair_start_pose(x, lik, region, frame=t)
+                    repairs.extend(r.record() for r in reps)
+                e_lik = float(np.asarray(lik(x[None]))[0])
                 states.append(x); spreads.append(np.zeros(N_DOF)); energies.append(np.nan)
                 status.append("ok")
                 rows = self._region(cache, t, x[:N_BONES])
@@ -342,7 +352,8 @@ class Tracker:
         if good.any():
             joints[good] = self.body.joints(S[good])
         return TrackResult(S, spread, np.array(energies), status, np.array(seconds),
-                           joints, settings=asdict(s) | {"seed": self.seed}, relabelled=relabelled)
+                           joints, settings=asdict(s) | {"seed": self.seed},
+                           labels={"relabelled": relabelled, "start_repairs": repairs})
 
     def _reinit(self, cache, t, x1, x0, lik, rng):
         """Re-initialise from the best silhouette-chunk match, searching with the static prior only."""

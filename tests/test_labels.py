@@ -1,0 +1,161 @@
+"""Left/right labels that hold: the exchange symmetry, the track-level Viterbi, a robust start, a loss mid-walk.
+
+The walks are sampled from the embedded gait model with seeds of their own and
+rendered with the held-out body shape (neither is in the database), tracked from
+their true first two frames unless a test corrupts them.
+"""
+
+import numpy as np
+import pytest
+
+from pftrack.database import build_database
+from pftrack.evaluation.metrics import per_frame_joint_error
+from pftrack.evaluation.sequences import render_validation_sequence
+from pftrack.gait.model import load_default_gait_model
+from pftrack.gait.sample import sample_walk
+from pftrack.pose import BONE_INDEX
+from pftrack.render.shapes import default_shapes, holdout_shape
+from pftrack.sources import default_motions
+from pftrack.track.initialise import swap_left_right
+from pftrack.track.labels import consistent_labels, label_variants, relabel
+from pftrack.track.tracker import Tracker, TrackerSettings
+
+FPS = 30.0
+N_FRAMES = 40
+
+
+@pytest.fixture(scope="module")
+def case():
+    db = build_database(default_motions(6, 4.0, FPS, seed=0), default_shapes()[:3], fps=FPS)
+    walk = sample_walk(load_default_gait_model(), N_FRAMES, FPS, np.random.default_rng([4, 2]))
+    walk.name = "held_out_walk"
+    seq = render_validation_sequence(walk, holdout_shape(), FPS, height_px=200)
+    return db, seq
+
+
+def _track(case, masks=None, init=None, **settings):
+    db, seq = case
+    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(**settings), seed=0)
+    return tr.track(iter(seq.masks if masks is None else masks), seq.truth[:2] if init is None else init)
+
+
+def _leg_error(states, truth):
+    legs = [BONE_INDEX[b] for b in ("l_thigh", "l_shin", "r_thigh", "r_shin")]
+    d = np.abs((np.asarray(states)[:, legs] - truth[:, legs] + 180) % 360 - 180)
+    return float(np.nanmean(d[2:]))
+
+
+@pytest.fixture(scope="module")
+def clean(case):
+    return _track(case)
+
+
+# -- the symmetry and the Viterbi on hand-made tracks -------------------------------------------
+
+def test_relabel_is_the_design_swap_and_an_involution():
+    x = np.arange(16, dtype=float)
+    both = relabel(x, legs=True, arms=True)
+    np.testing.assert_array_equal(both, swap_left_right(x))
+    np.testing.assert_array_equal(relabel(relabel(x, legs=True), legs=True), x)
+    v = label_variants(x)
+    assert v.shape == (4, 16) and len({tuple(r) for r in v}) == 4
+    # Legs alone: thighs, shins and virtual hips move, nothing else.
+    moved = np.flatnonzero(relabel(x, legs=True) != x)
+    assert {int(i) for i in moved} == {BONE_INDEX[b] for b in
+                                       ("l_thigh", "r_thigh", "l_shin", "r_shin", "v_l_hip", "v_r_hip")}
+
+
+def _walk_states(n=90, fps=30.0, rng=None):
+    walk = sample_walk(load_default_gait_model(), n, fps, rng or np.random.default_rng([7, 1]))
+    seq = render_validation_sequence(walk, default_shapes()[0], fps, height_px=100)
+    return seq.truth
+
+
+@pytest.mark.parametrize("cut", [None, 23, 51])
+@pytest.mark.parametrize("noise", [0.0, 1.5])
+def test_viterbi_undoes_an_exchange_of_the_rest_of_the_track(cut, noise):
+    truth = _walk_states()
+    rng = np.random.default_rng(3)
+    s = truth + rng.normal(0, noise, truth.shape) * (np.arange(16) < 14)
+    if cut is not None:
+        s[cut:] = relabel(s[cut:], legs=True)
+    flip = consistent_labels(s, "legs")
+    want = np.zeros(len(s), bool)
+    if cut is not None:
+        want[cut:] = True
+    # A cut at a crossing may be decided a frame early or late (there both labellings agree).
+    assert np.sum(flip != want) <= 1
+    # The arms swing little: a change of their labels where left and right are alike is harmless,
+    # but no frame may end up closer to the exchanged truth.
+    arms = consistent_labels(s, "arms")
+    fixed = s.copy()
+    fixed[arms] = relabel(s[arms], arms=True)
+    e = per_frame_joint_error(fixed, truth)
+    assert np.mean(per_frame_joint_error(fixed, relabel(truth, arms=True)) < e - 2.0) == 0.0
+
+
+def test_viterbi_spans_unknown_frames():
+    truth = _walk_states()
+    s = truth.copy()
+    s[40:] = relabel(s[40:], legs=True)
+    s[39:42] = np.nan        # the exchange happened inside a gap
+    flip = consistent_labels(s, "legs")
+    assert flip[42:].all() and not flip[:39].any()
+
+
+def test_viterbi_at_120_fps_samples_a_30_fps_grid():
+    truth = _walk_states(n=240, fps=120.0)
+    s = truth + np.random.default_rng(5).normal(0, 1.0, truth.shape) * (np.arange(16) < 14)
+    s[130:] = relabel(s[130:], legs=True)
+    flip = consistent_labels(s, "legs", fps=120.0)
+    want = np.arange(len(s)) >= 130
+    assert np.sum(flip != want) <= 4      # one 30 fps sample step
+
+
+# -- the tracker ------------------------------------------------------------------------------
+
+def test_clean_track_is_not_relabelled(clean, case):
+    _, seq = case
+    assert clean.labels["start_repairs"] == []
+    e = per_frame_joint_error(clean.states, seq.truth)
+    e_sw = per_frame_joint_error(clean.states, swap_left_right(seq.truth))
+    assert np.mean(e_sw[2:] < e[2:] - 2.0) == 0.0
+
+
+@pytest.mark.parametrize("arm", ["l_upper_arm", "r_upper_arm"])
+def test_start_with_one_arm_flipped_180_tracks_the_legs_as_the_clean_start(case, clean, arm):
+    _, seq = case
+    init = seq.truth[:2].copy()
+    init[:, BONE_INDEX[arm]] = (init[:, BONE_INDEX[arm]] + 360) % 360 - 180   # 180 degrees off
+    res = _track(case, init=init)
+    assert {r["limb"] for r in res.labels["start_repairs"]} == {arm[:2] + "arm"}
+    fixed = res.states[:2, BONE_INDEX[arm]]
+    assert np.all(np.abs((fixed - seq.truth[:2, BONE_INDEX[arm]] + 180) % 360 - 180) < 45)
+    assert abs(_leg_error(res.states, seq.truth) - _leg_error(clean.states, seq.truth)) <= 1.0
+
+
+def test_start_repair_off_keeps_the_given_pose(case):
+    _, seq = case
+    init = seq.truth[:2].copy()
+    init[:, BONE_INDEX["r_upper_arm"]] += 180
+    res = _track(case, init=init, repair_start=False)
+    assert res.labels["start_repairs"] == []
+    np.testing.assert_allclose(res.states[:2], init)
+
+
+@pytest.mark.parametrize("corrupt", ["empty", "noise"])
+def test_loss_mid_walk_resumes_with_the_right_labels(case, clean, corrupt):
+    _, seq = case
+    masks = seq.masks.copy()
+    bad = slice(18, 21)
+    if corrupt == "empty":
+        masks[bad] = 0
+    else:
+        rng = np.random.default_rng(0)
+        masks[bad] = (rng.random(masks[bad].shape) < 0.15).astype(masks.dtype)
+    res = _track(case, masks=masks)
+    after = slice(24, None)
+    e = per_frame_joint_error(res.states[after], seq.truth[after])
+    e_sw = per_frame_joint_error(res.states[after], swap_left_right(seq.truth)[after])
+    assert np.mean(e_sw < e - 2.0) == 0.0
+    assert np.nanmean(e) < np.nanmean(per_frame_joint_error(clean.states[after], seq.truth[after])) + 3.0
