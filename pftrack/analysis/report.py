@@ -51,7 +51,7 @@ def report_html(doc: dict, png: bytes) -> str:
             continue
         rows.append(f"<tr><td>{e(label)}</td><td>{e(unit)}</td>"
                     + "".join(f"<td>{_fmt(doc['summary'][s][key])}</td>" for s in ("left", "right"))
-                    + f"<td>{_fmt(doc['symmetry_index_pct'].get(key))}</td></tr>")
+                    + f"<td>{_fmt(doc['symmetry_index_pct'][key]) if key in doc['symmetry_index_pct'] else ''}</td></tr>")
     overall = [("cadence", doc["cadence_steps_per_min"], "steps/min"),
                ("walking speed", doc["walking_speed_leg_per_s"], "leg lengths/s"),
                ("walking speed", doc["walking_speed_m_per_s"], "m/s"),
@@ -65,7 +65,7 @@ def report_html(doc: dict, png: bytes) -> str:
 <style>body{{font-family:sans-serif;max-width:60em;margin:1em auto}}table{{border-collapse:collapse;margin:1em 0}}
 td,th{{border:1px solid #bbb;padding:2px 8px;text-align:right}}td:first-child{{text-align:left}}</style></head>
 <body><h1>Gait report</h1>
-<p>Poses: <code>{e(doc['source'])}</code>. {e(doc['labels_note'])}</p>
+<p>Poses: <code>{e(doc['source'])}</code>. {e(doc['labels_note'][:1].upper() + doc['labels_note'][1:])}.</p>
 <table>{over}</table>
 <table><tr><th>parameter</th><th>unit</th><th>left</th><th>right</th><th>symmetry index %</th></tr>
 {''.join(rows)}</table>
