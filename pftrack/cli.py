@@ -313,6 +313,8 @@ def _add_experiment_commands(sub, common) -> None:
     x.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
     x.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
     x.add_argument("--max-evals", type=_positive_int, metavar="E", help="optimizer: evaluations per frame")
+    x.add_argument("--conditions", nargs="+", metavar="COND",
+                   help="run only these conditions, e.g. LD+DM/apf LD+DM/optimizer (default: all 8)")
     x.add_argument("--speed-sequences", type=int, metavar="N",
                    help="sequences of the speed-accuracy sweep (default 3; 0 skips it)")
     x.set_defaults(func=cmd_experiment)

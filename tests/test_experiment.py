@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats as sps
 
+from pftrack.errors import PftrackError
 from pftrack.evaluation import stats
 from pftrack.evaluation.protocol import choose_sequences, conditions, per_sequence
 
@@ -356,12 +357,12 @@ def fake_protocol(tmp_path, monkeypatch):
     monkeypatch.setattr(protocol, "_sequence", sequence)
     monkeypatch.setattr(protocol, "_track_one", track_one)
 
-    def run(holdout, out="exp"):
+    def run(holdout, out="exp", conditions=None):
         seen.clear()
         cfg = protocol.ExperimentConfig(mocap=[str(tmp_path / "m1"), str(tmp_path / "m2")], n_sequences=5,
                                         n_shapes=2, db=str(tmp_path / "db.npz"), apf_budgets=[[8, 1]],
                                         optimizer_budgets=[8], speed_sequences=1, holdout=holdout,
-                                        exclude_tuning=False)
+                                        exclude_tuning=False, conditions=conditions)
         protocol.run_experiment(cfg, tmp_path / out, log=lambda m: None)
         return json.loads((tmp_path / out / "results.json").read_text()), list(seen)
 
@@ -382,6 +383,22 @@ def test_subject_holdout_never_puts_the_subjects_trials_in_the_database(fake_pro
         assert s["subject"] == subj[s["trial"]]
         kept = [m for m in subj if subj[m] != s["subject"]]
         assert s["db_motions"] == len(kept) and s["db_rows"] == len(kept) * 2 * 12
+
+
+def test_a_run_of_some_conditions_tracks_and_compares_only_those(fake_protocol):
+    from pftrack.evaluation.figures import write_figures
+
+    want = ["LD+DM/apf", "LD+DM/optimizer"]
+    r, seen = fake_protocol.run("trial", out="exp_some", conditions=want)
+    assert len(seen) == 5 * 2 + 2
+    assert [c["name"] for c in r["conditions"]] == want
+    assert all(set(s["results"]) == set(want) for s in r["sequences"])
+    pairs = {(c["a"], c["b"]) for c in r["statistics"]}
+    assert pairs and all(a in want and b in want for a, b in pairs)
+    names = {p.name for p in write_figures(r, fake_protocol.dir / "exp_some")}
+    assert "fig6d_conditions.png" not in names and "box_methods.png" in names
+    with pytest.raises(PftrackError, match="unknown condition"):
+        fake_protocol.run("trial", out="exp_bad", conditions=["LD+XX/apf"])
 
 
 def test_trial_holdout_removes_only_the_trial(fake_protocol):

@@ -200,8 +200,13 @@ def write_figures(results: dict, out_dir: str | Path) -> list[Path]:
     """Write every figure into ``out_dir``; returns their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [fig_angles(results, out / "fig6ab_angles.png"), fig_pca(results, out / "fig6c_pca.png"),
-             fig_conditions(results, out / "fig6d_conditions.png"), fig_box(results, out / "box_methods.png")]
+    present = {c["name"] for c in results["conditions"]}
+    paths = []
+    if {"LD+DM/apf", "LD+DM/optimizer"} <= present:
+        paths += [fig_angles(results, out / "fig6ab_angles.png"), fig_pca(results, out / "fig6c_pca.png")]
+    if all(f"{c}/{m}" in present for c in COND_COLORS for m in METHOD_COLORS):
+        paths.append(fig_conditions(results, out / "fig6d_conditions.png"))
+    paths.append(fig_box(results, out / "box_methods.png"))
     if results.get("speed_accuracy"):
         paths.append(fig_speed(results, out / "speed_accuracy.png"))
     return paths

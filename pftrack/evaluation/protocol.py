@@ -97,9 +97,14 @@ class ExperimentConfig:
     quick: bool = False
     height_px: float = 200.0
     holdout: str = "subject"           # "subject": no trial of the sequence's subject; "trial": its trial only
+    conditions: list | None = None     # names of the conditions to run (None: all 8)
 
     def __post_init__(self):
         self.mocap = mocap_folders(self.mocap)
+        names = [c["name"] for c in conditions()]
+        unknown = sorted(set(self.conditions or ()) - set(names))
+        if unknown:
+            raise PftrackError(f"unknown condition(s) {', '.join(unknown)}; choose from {', '.join(names)}")
         if self.holdout not in HOLDOUTS:
             raise PftrackError(f"holdout {self.holdout!r}: use one of {', '.join(HOLDOUTS)}")
 
@@ -384,6 +389,8 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
                               ("max_evals", cfg.max_evals)) if v is not None}
     base = asdict(TrackerSettings(**over))
     conds = conditions()
+    if cfg.conditions:
+        conds = [c for c in conds if c["name"] in set(cfg.conditions)]
     common = dict(mocap=list(cfg.mocap), fps=cfg.fps, frames=cfg.frames, height_px=cfg.height_px,
                   settings=base, seed=cfg.seed)
 

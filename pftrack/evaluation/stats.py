@@ -152,7 +152,10 @@ def all_comparisons(results: dict, seed: int = 0, metrics=None) -> list[dict]:
         if metrics is not None and metric not in metrics:
             continue
         rows = []
+        present = {c["name"] for c in results["conditions"]}
         for family, a, b in comparison_plan():
+            if a not in present or b not in present:     # a run of some conditions only
+                continue
             r = paired_comparison(per_sequence(results, a, metric), per_sequence(results, b, metric),
                                   rng, a, b, metric)
             r["family"], r["metric_label"] = family, label
