@@ -32,7 +32,7 @@ from pftrack.pose import JOINTS
 from pftrack.render.renderer import render_sequence
 from pftrack.render.shapes import default_shapes, holdout_shape
 from pftrack.sources import default_motions
-from pftrack.videotrack import TrackOptions, track_inputs
+from pftrack.video import TrackOptions, track_inputs
 
 FPS = 25.0
 N_FRAMES = 30

@@ -11,7 +11,6 @@ commands, usable from Python too; the CLI only parses arguments and prints.
 
 from __future__ import annotations
 
-import platform
 from collections import Counter
 from dataclasses import asdict
 from pathlib import Path
@@ -19,18 +18,20 @@ from typing import Callable
 
 import numpy as np
 
-from . import __version__
 from .body import CardboardModel, DeformableModel, build_from_render, load_model, save_model
 from .database import MotionDatabase, build_database
-from .errors import ParseError, PftrackError
+from .errors import PftrackError
 from .evaluation.metrics import (EXCHANGE_MARGIN_DEG, FAILURE_DEG, FAILURE_RUN, frames_until_failure,
                                  label_errors, per_frame_virtual_error)
 from .io import open_frame_folder, read_mask
-from .pose import N_DOF, pack_state
-from .posesio import STATUSES, PoseTable, read_poses_csv, write_poses_csv
+from .posesio import PoseTable, read_poses_csv, write_poses_csv
 from .render.shapes import default_shapes, holdout_shape
 from .sources import default_motions
 from .track.tracker import TrackerSettings, TrackResult, Tracker
+from .video.labels import init_states_from_table
+from .video.options import INIT_FRAMES, TrackOptions
+from .video.pipeline import track_input
+from .video.record import track_record, versions  # noqa: F401 - track_record: kept importable from here
 
 __all__ = [
     "CardboardModel", "DeformableModel", "MotionDatabase", "PoseTable", "TrackResult", "Tracker",
@@ -39,45 +40,6 @@ __all__ = [
     "open_frame_folder", "read_mask", "read_poses_csv", "save_model", "track_folder", "versions",
     "write_poses_csv",
 ]
-
-INIT_FRAMES = 2
-
-
-def versions() -> dict:
-    """Versions of pftrack and the libraries whose numbers a result depends on."""
-    import cv2
-    import numba
-    import scipy
-
-    return {"pftrack": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "numba": numba.__version__, "opencv": cv2.__version__}
-
-
-def init_states_from_table(table: PoseTable, path: str | Path = "<init>") -> np.ndarray:
-    """The (2, 16) states [angles, root] of frames 0 and 1 of a ``poses.csv`` table.
-
-    Raises
-    ------
-    ParseError
-        A frame is missing or one of its 14 angles or its root is unknown.
-    """
-    out = np.empty((INIT_FRAMES, N_DOF))
-    for t in range(INIT_FRAMES):
-        rows = np.flatnonzero(table.frame == t)
-        if rows.size == 0:
-            raise ParseError(path, f"no row for frame {t}: the initial poses are those of frames 0 and 1")
-        s = pack_state(table.angles[rows[0]], table.root[rows[0]])
-        if not np.isfinite(s).all():
-            raise ParseError(path, f"frame {t} has an unknown angle or root position "
-                                   "(the initial poses need all 14 angles and root_x, root_y)")
-        out[t] = s
-    return out
-
-
-def _database_summary(db: MotionDatabase) -> dict:
-    return {"frames": len(db), "sequences": len(db.sequences), "motions": len(db.motions),
-            "shapes": sorted({s.shape for s in db.sequences}), "fps": db.fps,
-            "source": db.meta.get("source"), "resampled_from_fps": db.meta.get("resampled_from_fps")}
 
 
 def track_folder(frames_dir: str | Path, db_path: str | Path | None = None, body_path: str | Path | None = None,
@@ -106,8 +68,6 @@ def track_folder(frames_dir: str | Path, db_path: str | Path | None = None, body
     dict
         The content of ``run.json``.
     """
-    from .videotrack import TrackOptions, track_input
-
     opts = TrackOptions(db=None if db_path is None else str(db_path),
                         body=None if body_path is None else str(body_path),
                         init=None if init_path is None else str(init_path),
@@ -115,31 +75,6 @@ def track_folder(frames_dir: str | Path, db_path: str | Path | None = None, body
                         model_kind=model_kind, argv=argv)
     path = Path(frames_dir)
     return track_input(path.stem, path, Path(out_dir), opts, progress=progress, warn=warn)
-
-
-def track_record(result: TrackResult, settings: TrackerSettings, seed: int, fps: float, body, db,
-                 setup_s: float, tracking_s: float) -> dict:
-    """The ``run.json`` fields every tracking job records: settings, seed, fps, body, database,
-    versions, frames per status and timings."""
-    counts = Counter(result.status)
-    return {
-        # The tracker's own copy: defaults it resolved (the body kind's weights) are filled in.
-        "settings": ({k: v for k, v in result.settings.items() if k != "seed"} if result.settings
-                     else asdict(settings)),
-        "seed": int(seed),
-        "fps": fps,
-        "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px},
-        "database": _database_summary(db),
-        "versions": versions(),
-        # The four statuses always, and any other the tracker reported (e.g. a newer tracker's).
-        "frames_per_status": {s: counts.get(s, 0) for s in STATUSES}
-                             | dict(sorted(counts.items())),
-        # Every change of left/right labels the tracker made (docs/tracking.md, "Labels").
-        "labels": result.labels or {"relabelled": {}, "start_repairs": []},
-        "seconds": {"setup": round(setup_s, 4), "tracking": round(tracking_s, 4),
-                    "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
-        "frame_seconds": [round(float(s), 5) for s in result.seconds],
-    }
 
 
 def _mean(a) -> float | None:

@@ -4,7 +4,7 @@ A walk is sampled from the shipped gait model (with a seed of its own, so it is
 none of the database's walks) and rendered with a body shape that is not among
 the database's 15 (an honest held-out case) into ``DIR/frames/``, its true poses
 into ``DIR/truth.csv``. The frames are then tracked by exactly the job of
-``pftrack track DIR/frames --out DIR`` (:func:`pftrack.videotrack.track_inputs`
+``pftrack track DIR/frames --out DIR`` (:func:`pftrack.video.batch.track_inputs`
 with its defaults: automatic initialisation, the default body model fitted to
 the silhouette, the embedded default database cached in ``DIR/.cache``), which
 writes the outputs of ``pftrack track``; the track is scored against
@@ -61,7 +61,7 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     from .render.renderer import render_sequence
     from .render.shapes import holdout_shape
     from .track.initialise import swap_left_right
-    from .videotrack import TrackOptions, track_inputs
+    from .video import TrackOptions, track_inputs
 
     out = Path(out_dir)
     t0 = time.perf_counter()

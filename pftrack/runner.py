@@ -3,7 +3,8 @@
 :func:`run_tasks` calls ``on_result(i, result)`` in the calling process as each
 task finishes (in completion order), so the caller can record progress as it
 goes. The task function handles the errors it expects (a failed input is a
-result); anything else it raises stops the run.
+result); anything else it raises stops the run, unless the task ran in a worker
+and the caller passed ``on_error`` (then it is reported to that instead).
 
 Interruption (Ctrl-C) and faults:
 
@@ -108,7 +109,20 @@ def _interrupt_workers(pool) -> None:
             pass
 
 
-def _run_pool(fn, tasks, jobs, on_result) -> None:
+def _deliver(i: int, future, on_result, on_error) -> None:
+    """``on_result(i, result)``, or ``on_error(i, exception)`` when the task raised an ``Exception``
+    and there is an ``on_error`` (a ``KeyboardInterrupt`` always propagates)."""
+    try:
+        res = future.result()
+    except Exception as e:
+        if on_error is None:
+            raise
+        on_error(i, e)
+        return
+    on_result(i, res)
+
+
+def _run_pool(fn, tasks, jobs, on_result, on_error=None) -> None:
     pool = process_pool(min(jobs, len(tasks)), initializer=_worker_init)
     try:
         futures = {pool.submit(_in_worker, fn, tuple(args)): i for i, args in enumerate(tasks)}
@@ -116,7 +130,7 @@ def _run_pool(fn, tasks, jobs, on_result) -> None:
         while pending:
             done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
             for f in sorted(done, key=futures.get):
-                on_result(futures[f], f.result())
+                _deliver(futures[f], f, on_result, on_error)
             checkpoint()
     except BaseException:
         _interrupt_workers(pool)
@@ -143,7 +157,7 @@ def dask_client(address: str, timeout: float = 10.0):
         raise PftrackError(f"cannot connect to the Dask scheduler at {address}: {e}") from None
 
 
-def _run_dask(fn, tasks, address, on_result) -> None:
+def _run_dask(fn, tasks, address, on_result, on_error=None) -> None:
     from distributed import as_completed as dask_completed
 
     client = dask_client(address)
@@ -155,7 +169,7 @@ def _run_dask(fn, tasks, address, on_result) -> None:
             ready = dask_completed(futures, loop=client.loop)
             while not ready.is_empty():
                 for f in ready.next_batch(block=False):
-                    on_result(index[f.key], f.result())
+                    _deliver(index[f.key], f, on_result, on_error)
                 checkpoint()
                 time.sleep(POLL_S / 4)
         except BaseException:
@@ -166,7 +180,8 @@ def _run_dask(fn, tasks, address, on_result) -> None:
 
 
 def run_tasks(fn: Callable[..., Any], tasks: Sequence[Sequence], on_result: Callable[[int, Any], None],
-              jobs: int = 1, dask: str | None = None, local_fn: Callable[..., Any] | None = None) -> None:
+              jobs: int = 1, dask: str | None = None, local_fn: Callable[..., Any] | None = None,
+              on_error: Callable[[int, Exception], None] | None = None) -> None:
     """Call ``fn(*tasks[i])`` for every task and ``on_result(i, result)`` as each finishes.
 
     Parameters
@@ -183,6 +198,10 @@ def run_tasks(fn: Callable[..., Any], tasks: Sequence[Sequence], on_result: Call
     local_fn : callable, optional
         What runs a task in this process (jobs 1, no Dask), e.g. ``fn`` with live progress
         output bound; default ``fn``.
+    on_error : callable, optional
+        Called in this process as ``on_error(i, exception)`` when a task run by a worker
+        process or on Dask raised an ``Exception`` (instead of stopping the run). A task run
+        in this process is not covered: its exception propagates with its traceback.
 
     Raises
     ------
@@ -196,9 +215,9 @@ def run_tasks(fn: Callable[..., Any], tasks: Sequence[Sequence], on_result: Call
         return
     with deferred_sigint():
         if dask:
-            _run_dask(fn, tasks, dask, on_result)
+            _run_dask(fn, tasks, dask, on_result, on_error)
         elif jobs > 1 and len(tasks) > 1:
-            _run_pool(fn, tasks, jobs, on_result)
+            _run_pool(fn, tasks, jobs, on_result, on_error)
         else:
             run = local_fn or fn
             for i, args in enumerate(tasks):

@@ -1,0 +1,81 @@
+"""The body stage: the given body model, or a generic one fitted to the observed silhouette."""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import PftrackError
+from .normalise import silhouette_height
+from .options import INIT_FRAMES, MODEL_KINDS, TrackOptions
+
+BODY_WALK_SEED = (0, 7)
+
+
+def default_body(height_px: float, kind: str = "deformable", fps: float = 30.0):
+    """A generic body model: frame 0 of a fixed gait-model walk, the held-out shape, rendered so that
+    its silhouette is ``height_px`` tall (the observed person's)."""
+    from ..body.build import build_from_part_masks
+    from ..gait.model import load_default_gait_model
+    from ..gait.sample import sample_walk
+    from ..render.renderer import render_sequence
+    from ..render.shapes import holdout_shape
+
+    walk = sample_walk(load_default_gait_model(), 2, fps, np.random.default_rng(list(BODY_WALK_SEED)))
+    shape = holdout_shape()
+    h = float(height_px)
+    for _ in range(2):                      # standing height -> this frame's silhouette height
+        r = render_sequence(walk, shape, height_px=h, parts=True)
+        got = silhouette_height(r.masks[0])
+        h *= height_px / got if got else 1.0
+    return build_from_part_masks({p: m[0] for p, m in r.part_masks.items()}, r.joints2d[0, :15], kind=kind,
+                                 source={"type": "default", "shape": shape.name, "height_px": height_px})
+
+
+def load_body(opts: TrackOptions):
+    """The ``--body`` model, or None for the default one (:func:`input_body`).
+
+    Raises
+    ------
+    PftrackError
+        An unknown ``--model`` kind, or a body file of another kind than ``--model``.
+    """
+    from ..body import load_model
+
+    if opts.model_kind is not None and opts.model_kind not in MODEL_KINDS:
+        raise PftrackError(f"unknown body model kind {opts.model_kind!r}")
+    if not opts.body:
+        return None
+    body = load_model(opts.body)
+    if opts.model_kind is not None and body.kind != opts.model_kind:
+        raise PftrackError(f"{opts.body} is a {body.kind} body model but --model {opts.model_kind} was "
+                           f"asked: pass --model {body.kind}, or build a {opts.model_kind} model with "
+                           f"`pftrack body build --model {opts.model_kind}`")
+    return body
+
+
+def input_body(body, first_mask: np.ndarray, opts: TrackOptions, fps: float, warn: Callable | None = None):
+    """The body model of an input: ``body`` (checked against the silhouette's height) or the default
+    one at the first silhouette's height."""
+    h0 = silhouette_height(first_mask)
+    if body is None:
+        return default_body(h0, opts.model_kind or "deformable", fps)
+    if warn and not 0.75 <= h0 / body.height_px <= 1.33:
+        warn(f"warning: the first frame's silhouette is {h0:g} px tall, the body model "
+             f"{body.height_px:g} px: build the body model at the frames' scale")
+    return body
+
+
+def fit_default_width(body, masks: Sequence[np.ndarray], states0: np.ndarray):
+    """The default body widened or narrowed to frames 0 and 1 at their initial poses.
+
+    Returns
+    -------
+    (body, width_factor)
+        See :func:`pftrack.body.build.fit_width`; ``masks`` and ``states0`` in the tracked frame.
+    """
+    from ..body.build import fit_width
+
+    fitted, factor, _ = fit_width(body, list(masks)[:INIT_FRAMES], states0)
+    return fitted, factor

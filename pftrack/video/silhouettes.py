@@ -1,0 +1,91 @@
+"""The silhouettes stage: the masks of an input, from ``--masks`` or by segmenting its frames.
+
+Every mask then passes :class:`pftrack.io.frames.PersonCheck` (all-foreground and tiny
+silhouettes emptied, the largest component kept). The first masks are read ahead
+(:attr:`Silhouettes.head`: the walking direction, the initial poses and the body's
+size come from them); the rest stay a lazy stream so a long video is never held
+in memory.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from ..errors import PftrackError
+from ..io.frames import PersonCheck, list_frame_files
+from ..io.silhouettes import binarize, resolve_method, silhouettes
+from ..io.sources import FolderSource
+from ..progress import DISABLED, Progress
+from .normalise import DIRECTION_FRAMES
+from .options import INIT_FRAMES, TrackOptions
+
+
+@dataclass
+class Silhouettes:
+    """The masks of one input: the first ones read, the rest to come, and how they were made."""
+
+    kind: str                       # binary, background or masks (run.json "silhouettes")
+    background_model: str | None    # median, mog2 or knn when segmented against a background
+    person: PersonCheck             # what was emptied and why
+    head: list[np.ndarray]          # the first DIRECTION_FRAMES masks
+    rest: Iterator[np.ndarray]      # the others, lazily
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        """All masks in order (the rest can be iterated once)."""
+        return itertools.chain(self.head, self.rest)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.head[0].shape[:2]
+
+
+def _given_masks(name: str, source, masks_dir: str, n_inputs: int):
+    mdir = Path(masks_dir)
+    if n_inputs > 1:
+        mdir = mdir / name
+    msrc = FolderSource(mdir, list_frame_files(mdir))
+    if len(msrc) != len(source):
+        raise PftrackError(f"{mdir} has {len(msrc)} masks but {source.path} has {len(source)} frames")
+    return (binarize(m) for m in msrc)
+
+
+def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
+                      progress: Progress | None = None) -> Silhouettes:
+    """The masks of one input (``--masks DIR``, else ``--silhouettes METHOD`` on its frames).
+
+    Parameters
+    ----------
+    name : the input's name (``--masks DIR/<name>/`` when there are several inputs)
+    source : the input's frames (:func:`pftrack.video.source.open_input`)
+    opts : TrackOptions (``masks``, ``segmentation``)
+    n_inputs : inputs in the batch
+    progress : draws a bar while a background model is built
+
+    Raises
+    ------
+    PftrackError
+        The masks folder does not match the frames, or frame 0 or 1 shows no person.
+    """
+    progress = progress or DISABLED
+    if opts.masks:
+        kind, bg_model, masks = "masks", None, _given_masks(name, source, opts.masks, n_inputs)
+    else:
+        bg_model = resolve_method(source, opts.segmentation)
+        bar = progress.bar(f"{name}: {bg_model} background", len(source))
+        kind, masks = silhouettes(source, bg_model, progress=bar)
+        bar.close()
+        bg_model = None if kind == "binary" else bg_model
+    person = PersonCheck()
+    masks = map(person, masks)
+    head = list(itertools.islice(masks, DIRECTION_FRAMES))
+    for t in range(INIT_FRAMES):
+        if not head[t].any():
+            why = f" ({person.reasons[t]})" if t in person.reasons else ""
+            raise PftrackError(f"frame {t} ({source.frame_name(t)}) shows no silhouette{why}: "
+                               "frames 0 and 1 must show the person (tracking starts from their poses)")
+    return Silhouettes(kind, bg_model, person, head, masks)
