@@ -194,7 +194,7 @@ def cmd_bench_likelihood(args) -> int:
 def cmd_track(args) -> int:
     from .track.tracker import TrackerSettings
     from .progress import for_cli
-    from .videotrack import Interrupted, TrackOptions, track_inputs
+    from .video import Interrupted, TrackOptions, track_inputs
 
     kw = {"method": args.method, "dynamics": args.dynamics}
     if args.particles is not None:
@@ -377,6 +377,28 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs):
         super().__init__(*args, formatter_class=formatter_class, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._given = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
+    def _missing_groups(self) -> list[str]:
+        """The required mutually exclusive groups (e.g. ``--mocap | --default``) none of whose options
+        was given, each as ``--a or --b``."""
+        given = [a.split("=", 1)[0] for a in getattr(self, "_given", []) if a.startswith("--") and len(a) > 2]
+
+        def present(action) -> bool:       # argparse accepts unambiguous prefixes (--def for --default)
+            return any(o == g or o.startswith(g) for o in action.option_strings for g in given)
+
+        return [" or ".join(a.option_strings[0] for a in g._group_actions)
+                for g in self._mutually_exclusive_groups if g.required and not any(map(present, g._group_actions))]
+
+    def error(self, message):
+        # argparse stops at the missing required options before it checks a required group: name both.
+        prefix = "the following arguments are required: "
+        if message.startswith(prefix) and (groups := self._missing_groups()):
+            message = prefix + ", ".join(groups + [message[len(prefix):]])
+        super().error(message)
 
 
 def build_parser() -> argparse.ArgumentParser:

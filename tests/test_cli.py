@@ -107,3 +107,13 @@ def test_render_a_trial(tmp_path):
     for part in ("torso", "l_leg", "r_leg", "l_arm", "r_arm"):
         union |= cv2.imread(str(out / "parts" / part / frames[10].name), cv2.IMREAD_UNCHANGED)
     assert np.array_equal(union > 0, mask > 0)
+
+
+@pytest.mark.parametrize("given, missing", [([], "--mocap or --default, --fps, --out"),
+                                            (["--fps", "30"], "--mocap or --default, --out"),
+                                            (["--def", "--out", "x.npz"], "--fps")])
+def test_db_build_names_every_missing_required_option(given, missing, capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(["db", "build", *given])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip().endswith(f"the following arguments are required: {missing}")
