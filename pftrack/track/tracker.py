@@ -16,6 +16,20 @@ optimum), is marked ``lost``; the tracker then re-initialises from the database
 by the silhouette chunk alone and, if that explains the frame better, marks it
 ``reinit``. A frame with an empty silhouette is ``no_silhouette`` (no estimate,
 NaN state) and the track resumes from the last two estimates after it.
+
+The left/right labels (docs/tracking.md, "Labels") are kept by three named steps:
+
+- **robust start** (frames 0 and 1): each limb of the given poses is checked
+  against the silhouette and the database region (:mod:`.start`);
+- **labels by continuity** at a re-initialisation: of the four labellings of the
+  re-initialised pose, the one the frame's full objective (with the dynamics
+  from the last estimates) prefers (:func:`_continuous_labels`);
+- **track-level labels** after the last frame: a Viterbi decision per limb group
+  over the whole track (:func:`.labels.consistent_labels`); frames it exchanged
+  are ``relabel`` and listed in ``TrackResult.labels``.
+
+The local priors are Huber-robust (``robust_k``): learned from other people, they
+must not overrule a pose the silhouette clearly supports.
 """
 
 from __future__ import annotations
