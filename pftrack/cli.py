@@ -206,7 +206,8 @@ def cmd_track(args) -> int:
     TrackerSettings(**kw)                                  # refuse bad settings before any input
     opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
-                        segmentation=args.silhouettes, direction=args.direction, settings=kw,
+                        segmentation=args.silhouettes, direction=args.direction, input_kind=args.input_kind,
+                        settings=kw,
                         seed=args.seed, model_kind=args.model, force=args.force, argv=sys.argv[1:])
     if args.jobs > 1 and args.dask:
         raise PftrackError("--jobs and --dask exclude each other: the Dask workers decide the parallelism")
@@ -586,7 +587,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "OUT/overlay/*.png or OUT/overlay.mp4 (default none)")
     t.add_argument("--direction", choices=("auto", "ltr", "rtl"), default="auto",
                    help="walking direction; a right-to-left walk is mirrored for tracking and mapped back "
-                        "(default auto: from the silhouette's motion)")
+                        "(default auto: from the silhouette's motion; for aligned silhouettes from the "
+                        "better fit of the first frames either way)")
+    t.add_argument("--input-kind", choices=("auto", "video", "aligned"), default="auto",
+                   help="video: a walker crossing the frame; aligned: gait-dataset silhouettes cropped to the "
+                        "person, scaled to the frame height and centred (default auto: detected)")
     t.add_argument("--force", action="store_true", help="redo inputs that are already done")
     t.add_argument("--method", choices=("apf", "optimizer"), default="apf",
                    help="MAP search: annealed particle search or Powell optimizer (default apf)")

@@ -143,3 +143,38 @@ def write_video(path, frames, fps: float) -> None:
             vw.write(f)
     finally:
         vw.release()
+
+
+def align_silhouettes(masks, size: int) -> np.ndarray:
+    """Masks as gait-recognition datasets ship them (OpenGait's pretreatment of CASIA-B, OU-MVLP, GREW).
+
+    Each mask is cropped to its rows, resized to ``size`` pixels high (aspect kept,
+    area interpolation, thresholded at half), and placed in a ``size`` x ``size`` frame
+    with its column centroid on the frame's centre column: the person touches the top
+    and bottom and never moves across the frame.
+
+    Parameters
+    ----------
+    masks : (F, H, W) array_like
+        Binary silhouettes (non-zero: person); each must show the person.
+    size : int
+        Output height and width, pixels (64 and 128 in the datasets).
+
+    Returns
+    -------
+    (F, size, size) uint8 0/1
+    """
+    import cv2
+
+    out = np.zeros((len(masks), size, size), np.uint8)
+    for k, mask in enumerate(masks):
+        m = np.asarray(mask) > 0
+        rows = np.flatnonzero(m.any(axis=1))
+        crop = m[rows[0]:rows[-1] + 1].astype(np.uint8) * 255
+        width = max(1, int(round(crop.shape[1] * size / crop.shape[0])))
+        r = cv2.resize(crop, (width, size), interpolation=cv2.INTER_AREA) > 127
+        shift = int(round((size - 1) / 2 - np.nonzero(r)[1].mean()))
+        cols = np.arange(width) + shift
+        keep = (cols >= 0) & (cols < size)
+        out[k][:, cols[keep]] = r[:, keep]
+    return out

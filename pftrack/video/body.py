@@ -11,11 +11,24 @@ from .normalise import silhouette_height
 from .options import INIT_FRAMES, MODEL_KINDS, TrackOptions
 
 BODY_WALK_SEED = (0, 7)
+# A smaller person is rendered at this height and the model scaled down: part contours taken from a
+# 64 px render are a few pixels across and come out coarse (on 64 px aligned silhouettes the error
+# with the better labelling went from 4.45 to 3.39 deg on one walk, 2.95 to 3.21 on another).
+MIN_RENDER_PX = 128.0
 
 
 def default_body(height_px: float, kind: str = "deformable", fps: float = 30.0):
     """A generic body model: frame 0 of a fixed gait-model walk, the held-out shape, rendered so that
-    its silhouette is ``height_px`` tall (the observed person's)."""
+    its silhouette is ``height_px`` tall (the observed person's).
+
+    Below :data:`MIN_RENDER_PX` the model is rendered at that height and scaled to ``height_px``.
+    """
+    if 0 < height_px < MIN_RENDER_PX:
+        return _rendered_body(MIN_RENDER_PX, kind, fps).scaled(height_px / MIN_RENDER_PX)
+    return _rendered_body(height_px, kind, fps)
+
+
+def _rendered_body(height_px: float, kind: str, fps: float):
     from ..body.build import build_from_part_masks
     from ..gait.model import load_default_gait_model
     from ..gait.sample import sample_walk

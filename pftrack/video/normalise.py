@@ -25,7 +25,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from ..angles import wrap_deg
-from ..errors import PftrackError
+from .options import check_choice
 from ..pose import N_BONES
 
 DIRECTION_FRAMES = 10        # frames whose centroid motion decides the walking direction
@@ -105,15 +105,9 @@ def orientation(head: list[np.ndarray], direction: str = "auto") -> Orientation:
     """The orientation of an input from its first masks (``head``) or the given ``direction``.
 
     ``auto`` follows the centroid (:func:`walking_direction`, at least 0.5 % of the frame
-    width of travel toward -x for ``rtl``).
-
-    Raises
-    ------
-    PftrackError
-        ``direction`` is not one of auto, ltr, rtl.
+    width of travel toward -x for ``rtl``); an unknown ``direction`` raises PftrackError.
     """
-    if direction not in DIRECTIONS:
-        raise PftrackError(f"unknown walking direction {direction!r}: pass one of {', '.join(DIRECTIONS)}")
+    check_choice("walking direction", direction, DIRECTIONS)
     width = int(head[0].shape[1])
     if direction == "auto":
         direction = walking_direction(head[:DIRECTION_FRAMES], max(2.0, 0.005 * width))

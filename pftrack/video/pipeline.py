@@ -1,4 +1,4 @@
-"""One input through the stages: source, silhouettes, orientation, body and database, start, track, outputs."""
+"""One input through the stages: source, silhouettes, kind, body and database, direction, start, track, outputs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ from typing import Callable
 from ..fileio import write_text_atomic
 from ..progress import DISABLED, Progress
 from .body import fit_default_width, input_body, load_body
+from .direction import energy_direction
 from .initialise import automatic_start, given_start, init_path_for
+from .kind import input_kind
 from .labels import load_init
 from .motiondb import database_at, load_database
 from .normalise import orientation
@@ -19,7 +21,7 @@ from .outputs import saving_masks, write_outputs
 from .overlay import model_contours
 from .record import inputs_record, track_record
 from .silhouettes import input_silhouettes
-from .source import frame_rate, open_input
+from .source import frame_rate, frame_rate_source, open_input
 from .track import poses_table, run_tracker
 
 
@@ -56,15 +58,32 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     db, db_path = load_database(opts.db)
     fps = frame_rate(opts, source, db.fps if db is not None else None)
 
+    fps_source = frame_rate_source(opts, source, db.fps if db is not None else None)
+
     masks = input_silhouettes(name, source, opts, n_inputs, progress)
-    frame = orientation(masks.head, opts.direction)
+    kind = input_kind(masks.head, opts.input_kind)
+    if kind.aligned and fps_source in ("database", "default") and warn:
+        warn(f"warning: {name}: the frame rate of these aligned silhouettes is unknown; tracked at {fps:g} fps "
+             f"(the {'database' if fps_source == 'database' else 'default'} rate): pass --fps, and mind that "
+             "gait datasets often keep only every n-th frame")
     body = input_body(body, masks.head[0], opts, fps, warn)
     db, db_path = database_at(db, db_path, fps, cache_dir or out_dir / ".cache", warn, progress)
 
     settings = TrackerSettings(**opts.settings)
+    start = None
+    if kind.aligned and opts.direction == "auto":
+        # No travel to follow: the side whose automatic start fits better (pftrack.video.direction).
+        by_energy = energy_direction(masks.head, db, body, settings.weights, opts.seed)
+        frame, direction_record = by_energy.frame, by_energy.record()
+        start = by_energy.start if init is None else None
+    else:
+        frame = orientation(masks.head, opts.direction)
+        direction_record = {"method": "option" if opts.direction != "auto" else "centroid"}
     head = [frame.mask(m) for m in masks.head]
-    start = (automatic_start(head, db, body, settings.weights, opts.seed) if init is None
-             else given_start(init, init_path, frame))
+    if init is not None:
+        start = given_start(init, init_path, frame)
+    elif start is None:
+        start = automatic_start(head, db, body, settings.weights, opts.seed)
     width_factor = None
     if not opts.body:
         body, width_factor = fit_default_width(body, head[:INIT_FRAMES], start.states)
@@ -87,7 +106,9 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         "initialisation": start.record,
         "silhouettes": masks.kind, "background_model": masks.background_model,
         "frames_emptied": masks.person.summary(),
-        **frame.record(),
+        "input_kind": kind.record(),
+        **frame.record(), "direction_method": direction_record,
+        "fps_source": fps_source,
         **track_record(result, settings, opts.seed, fps, body, db, t1 - t_start, t2 - t1),
         "outputs": ["poses.csv", "poses.json", "angles.png", "run.json"],
     }

@@ -75,7 +75,10 @@ def run_log(name: str, run: dict) -> str:
     """The ``--verbose`` line of a tracked input: segmentation, direction, fps, database, body, timing."""
     inp, sec = run["inputs"], run["seconds"]
     seg = run["silhouettes"] + (f" ({run['background_model']})" if run.get("background_model") else "")
-    return (f"{name}: silhouettes {seg}; direction {run['direction']}"
+    aligned = run.get("input_kind", {}).get("kind") == "aligned"
+    how = run.get("direction_method", {}).get("method")
+    return (f"{name}: {'aligned silhouettes ' if aligned else ''}silhouettes {seg}; direction {run['direction']}"
+            f"{f' (by {how})' if aligned else ''}"
             f"{' (mirrored for tracking)' if run['mirrored'] else ''}; {run['fps']:g} fps; "
             f"database {inp['database']} ({run['database']['frames']} frames); "
             f"body {inp['body']} ({run['body']['kind']}, {run['body']['height_px']:.1f} px); "

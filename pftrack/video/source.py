@@ -28,3 +28,9 @@ def open_input(path: str | Path) -> FolderSource | VideoSource:
 def frame_rate(opts: TrackOptions, source, db_fps: float | None = None) -> float:
     """The rate the input is tracked at: ``--fps``, else the video's, else the database's, else 25."""
     return float(opts.fps or source.fps or db_fps or DEFAULT_FPS)
+
+
+def frame_rate_source(opts: TrackOptions, source, db_fps: float | None = None) -> str:
+    """Where :func:`frame_rate` took the rate from: ``option``, ``video``, ``database`` or ``default``
+    (a guess: nothing said the input's rate)."""
+    return "option" if opts.fps else "video" if source.fps else "database" if db_fps else "default"
