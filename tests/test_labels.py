@@ -159,3 +159,32 @@ def test_loss_mid_walk_resumes_with_the_right_labels(case, clean, corrupt):
     e_sw = per_frame_joint_error(res.states[after], swap_left_right(seq.truth)[after])
     assert np.mean(e_sw < e - 2.0) == 0.0
     assert np.nanmean(e) < np.nanmean(per_frame_joint_error(clean.states[after], seq.truth[after])) + 3.0
+
+
+# -- the benchmarks' own logic ------------------------------------------------------------------
+
+def test_identity_overrides_are_typed_and_checked():
+    from pftrack.bench.identity import parse_overrides
+    from pftrack.errors import PftrackError
+
+    o = parse_overrides(["robust_k=0", "relabel=0", "repair_start=1", "region_size=20"])
+    assert o == {"robust_k": 0.0, "relabel": False, "repair_start": True, "region_size": 20}
+    with pytest.raises(PftrackError, match="TrackerSettings field"):
+        parse_overrides(["no_such_setting=1"])
+
+
+def test_labels_benchmark_finds_the_legs_exchange_on_clean_walks():
+    from pftrack.bench.labels import run_labels_benchmark, true_tracks
+
+    tracks = true_tracks([], [], walks=2, fps=30.0, frames=90)
+    r = run_labels_benchmark(tracks, noise=(0.0,), cuts=(23, 51), out=lambda m: None)
+    assert r["cases"] == 6 and r["found"]["legs"] == 6
+
+
+def test_unseen_shapes_are_outside_the_presets():
+    from pftrack.render.shapes import get_shape, unseen_shapes
+
+    presets = {s.name for s in default_shapes()}
+    names = [s.name for s in unseen_shapes()]
+    assert len(names) == 3 and not presets & set(names)
+    assert all(get_shape(n).name == n for n in names)

@@ -239,6 +239,17 @@ _HOLDOUT = _vary(_MALE, "holdout_m_broad", girth=1.08, depth=1.15, belly=1.1, le
                  arms=1.02, stature=1.04, torso=1.04, shoulder_width=1.05, head=0.97)
 
 
+# Two more bodies outside the presets and never used for tuning: a thin, long-legged man and a
+# broad woman, the extremes the presets' range does not reach (leave-subject-out checks, docs/tracking.md).
+_UNSEEN = (_vary(_MALE, "unseen_m_thin_long", girth=0.8, depth=0.82, legs=1.08, stature=1.06, torso=0.95),
+           _vary(_FEMALE, "unseen_f_broad", girth=1.15, depth=1.2, belly=1.2, legs=0.97))
+
+
+def unseen_shapes() -> list[BodyShape]:
+    """Bodies outside :func:`default_shapes`: the held-out shape and two extremes, for honest checks."""
+    return [_HOLDOUT, *_UNSEEN]
+
+
 def default_shapes() -> list[BodyShape]:
     """The 15 presets: 7 male, 8 female, thin to heavy; m_coat, f_skirt and f_coat clothed."""
     return list(_DEFAULTS)
@@ -251,13 +262,14 @@ def holdout_shape() -> BodyShape:
 
 def get_shape(name: str) -> BodyShape:
     """A preset (or the held-out shape) by name."""
-    if name == _HOLDOUT.name:
-        return _HOLDOUT
+    for extra in (_HOLDOUT, *_UNSEEN):
+        if name == extra.name:
+            return extra
     try:
         return _BY_NAME[name]
     except KeyError:
         raise PftrackError(f"unknown body shape {name!r}; presets are: "
-                           f"{', '.join(_BY_NAME)} (and {_HOLDOUT.name})") from None
+                           f"{', '.join(_BY_NAME)} (and {', '.join(x.name for x in unseen_shapes())})") from None
 
 
 def shape_to_dict(shape: BodyShape) -> dict:

@@ -89,6 +89,7 @@ class TrackerSettings:
     lost_window: int = 10
     relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
     repair_start: bool = True         # check each limb of the start poses (start.repair_start_pose)
+    reinit_labels: bool = True        # a re-initialised pose takes the labelling that continues the motion
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -341,7 +342,8 @@ class Tracker:
                 if degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min)):
                     st = "lost"
                     x_re, e_re, spread_re, degenerate_re = self._reinit(cache, t, x1, x0, lik, rng)
-                    x_re, spread_re = _continuous_labels(obj, x_re, spread_re)
+                    if s.reinit_labels:
+                        x_re, spread_re = _continuous_labels(obj, x_re, spread_re)
                     if not degenerate_re and e_re < e:
                         x, e, spread, st = x_re, e_re, spread_re, "reinit"
                         e_lik = float(np.asarray(lik(x[None]))[0])
