@@ -68,6 +68,21 @@ def test_direction_of_aligned_silhouettes_from_their_shape(default_db, seed, sha
     assert d.record()["method"] == "energy"
 
 
+def test_a_given_direction_and_start_need_no_search():
+    from pftrack.pose import N_BONES
+    from pftrack.video.direction import orient_and_start
+    from pftrack.video.kind import InputKind
+    from pftrack.video.normalise import mirror_states
+
+    masks = [np.zeros((64, 64), np.uint8)] * 3
+    init = np.tile(np.r_[np.linspace(-20, 20, N_BONES), 30.0, 20.0], (2, 1))
+    for kind in (InputKind("video", "option", {}), InputKind("aligned", "option", {})):
+        # db and body are not needed: nothing is searched.
+        frame, record, start = orient_and_start(masks, kind, "rtl", init, Path("l.json"), None, None, None, 0)
+        assert frame.direction == "rtl" and record == {"method": "option"}
+        assert np.allclose(start.states, mirror_states(init, 64)) and start.record["kind"] == "file"
+
+
 def run_case(d: Path, name: str, masks, *extra) -> subprocess.CompletedProcess:
     (d / name).mkdir(parents=True)
     for k, m in enumerate(masks):

@@ -59,3 +59,13 @@ def test_the_default_kind_keeps_the_job_keys_of_earlier_runs(tmp_path):
     # An option added later is left out of the key at its default: earlier outputs are not redone.
     assert job_key(tmp_path, TrackOptions()) == job_key(tmp_path, TrackOptions(input_kind="auto"))
     assert job_key(tmp_path, TrackOptions()) != job_key(tmp_path, TrackOptions(input_kind="aligned"))
+
+
+def test_an_unknown_rate_is_said_for_aligned_inputs_only(render):
+    from pftrack.video.kind import unknown_rate_warning
+
+    aligned, video = input_kind(list(align_silhouettes(render, 64))), input_kind(list(render))
+    assert "unknown" in unknown_rate_warning("a", aligned, 25.0, "default")
+    assert "database rate" in unknown_rate_warning("a", aligned, 30.0, "database")
+    assert unknown_rate_warning("a", aligned, 25.0, "option") is None
+    assert unknown_rate_warning("a", video, 25.0, "default") is None

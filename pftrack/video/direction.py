@@ -16,8 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .initialise import Start, automatic_start
-from .normalise import Orientation
+from pathlib import Path
+
+from .initialise import Start, automatic_start, given_start
+from .kind import InputKind
+from .normalise import Orientation, orientation
 
 
 @dataclass
@@ -51,3 +54,31 @@ def energy_direction(head: list[np.ndarray], db, body, weights, seed: int) -> En
         energies[direction] = starts[direction].record["score"]
     best = min(energies, key=energies.get)
     return EnergyDirection(Orientation(best, width), energies, starts[best])
+
+
+def orient_and_start(head: list[np.ndarray], kind: InputKind, direction: str, init: np.ndarray | None,
+                     init_path: Path | None, db, body, weights, seed: int) -> tuple[Orientation, dict, Start]:
+    """The orientation of an input, how it was decided, and the start in the tracked frame.
+
+    Aligned inputs with ``direction`` auto: by energy (:func:`energy_direction`, whose start is
+    kept when ``init`` is None); otherwise the given direction or the centroid's
+    (:func:`pftrack.video.normalise.orientation`). ``init`` (input pixels) is mapped into the
+    tracked frame; without it the start is found automatically.
+
+    Returns
+    -------
+    (Orientation, dict, Start)
+        The dict is ``run.json``'s ``direction_method``.
+    """
+    start = None
+    if kind.aligned and direction == "auto":
+        by_energy = energy_direction(head, db, body, weights, seed)
+        frame, record, start = by_energy.frame, by_energy.record(), by_energy.start
+    else:
+        frame = orientation(head, direction)
+        record = {"method": "option" if direction != "auto" else "centroid"}
+    if init is not None:
+        start = given_start(init, init_path, frame)
+    elif start is None:
+        start = automatic_start([frame.mask(m) for m in head], db, body, weights, seed)
+    return frame, record, start

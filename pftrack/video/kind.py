@@ -84,3 +84,12 @@ def input_kind(masks: list[np.ndarray], choice: str = "auto") -> InputKind:
     if choice != "auto":
         return InputKind(choice, "option", ev)
     return InputKind(detect_kind(masks), "detected", ev)
+
+
+def unknown_rate_warning(name: str, kind: InputKind, fps: float, fps_source: str) -> str | None:
+    """The warning for aligned silhouettes tracked at a rate nothing gave (``fps_source`` database or
+    default, :func:`pftrack.video.source.frame_rate_source`), else None."""
+    if not kind.aligned or fps_source not in ("database", "default"):
+        return None
+    return (f"warning: {name}: the frame rate of these aligned silhouettes is unknown; tracked at {fps:g} fps "
+            f"(the {fps_source} rate): pass --fps, and mind that gait datasets often keep only every n-th frame")

@@ -10,12 +10,11 @@ from typing import Callable
 from ..fileio import write_text_atomic
 from ..progress import DISABLED, Progress
 from .body import fit_default_width, input_body, load_body
-from .direction import energy_direction
-from .initialise import automatic_start, given_start, init_path_for
-from .kind import input_kind
+from .direction import orient_and_start
+from .initialise import init_path_for
+from .kind import input_kind, unknown_rate_warning
 from .labels import load_init
 from .motiondb import database_at, load_database
-from .normalise import orientation
 from .options import INIT_FRAMES, TrackOptions, job_key
 from .outputs import saving_masks, write_outputs
 from .overlay import model_contours
@@ -56,34 +55,20 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     init = load_init(init_path) if init_path is not None else None
     body = load_body(opts)
     db, db_path = load_database(opts.db)
-    fps = frame_rate(opts, source, db.fps if db is not None else None)
-
-    fps_source = frame_rate_source(opts, source, db.fps if db is not None else None)
+    db_fps = db.fps if db is not None else None
+    fps, fps_source = frame_rate(opts, source, db_fps), frame_rate_source(opts, source, db_fps)
 
     masks = input_silhouettes(name, source, opts, n_inputs, progress)
     kind = input_kind(masks.head, opts.input_kind)
-    if kind.aligned and fps_source in ("database", "default") and warn:
-        warn(f"warning: {name}: the frame rate of these aligned silhouettes is unknown; tracked at {fps:g} fps "
-             f"(the {'database' if fps_source == 'database' else 'default'} rate): pass --fps, and mind that "
-             "gait datasets often keep only every n-th frame")
+    if warn and (said := unknown_rate_warning(name, kind, fps, fps_source)):
+        warn(said)
     body = input_body(body, masks.head[0], opts, fps, warn)
     db, db_path = database_at(db, db_path, fps, cache_dir or out_dir / ".cache", warn, progress)
 
     settings = TrackerSettings(**opts.settings)
-    start = None
-    if kind.aligned and opts.direction == "auto":
-        # No travel to follow: the side whose automatic start fits better (pftrack.video.direction).
-        by_energy = energy_direction(masks.head, db, body, settings.weights, opts.seed)
-        frame, direction_record = by_energy.frame, by_energy.record()
-        start = by_energy.start if init is None else None
-    else:
-        frame = orientation(masks.head, opts.direction)
-        direction_record = {"method": "option" if opts.direction != "auto" else "centroid"}
+    frame, direction_record, start = orient_and_start(masks.head, kind, opts.direction, init, init_path, db,
+                                                      body, settings.weights, opts.seed)
     head = [frame.mask(m) for m in masks.head]
-    if init is not None:
-        start = given_start(init, init_path, frame)
-    elif start is None:
-        start = automatic_start(head, db, body, settings.weights, opts.seed)
     width_factor = None
     if not opts.body:
         body, width_factor = fit_default_width(body, head[:INIT_FRAMES], start.states)
