@@ -30,7 +30,8 @@ FPS = 25.0
 CASES = [(40, "holdout"), (41, "f_slim"), (42, "m_heavy")]
 # Measured (see the module doc): mean energy of the right side's start 0.9-1.6, the wrong side's 9.5-10.5.
 MIN_ENERGY_RATIO = 2.0
-# Measured end to end on the 64 px case below: 4.45 deg with the better labelling; the bound leaves a margin.
+# Measured end to end on the 64 px case below: 3.39 deg with the better labelling (all 12 cases of measure():
+# 2.98-3.57 deg, docs/video_tracking.md); the bound leaves a margin for other machines and seeds.
 MAX_ALIGNED_ERR_DEG = 6.0
 
 
