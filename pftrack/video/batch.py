@@ -22,7 +22,7 @@ from typing import Callable
 from ..errors import PftrackError
 from ..fileio import write_text_atomic
 from ..progress import DISABLED, Progress
-from .motiondb import default_database, default_database_path
+from .motiondb import default_database
 from .options import TrackOptions, is_done, job_key
 from .pipeline import track_input
 from .record import run_log
