@@ -39,3 +39,20 @@ def synthetic_track_case(n_frames: int, fps: float, shapes=("m_average",), heigh
     seq = render_validation_sequence(to_camera(synthetic_walk(n_frames=n_frames, fps=fps, speed=1.3, phase=0.5)),
                                      get_shape("m_average"), fps, height_px=height_px)
     return db, seq
+
+
+def gait_model_case(n_frames: int, fps: float, walk_seed):
+    """(database, sequence): 6 embedded-model walks x 3 shapes, and a walk of its own seed with the held-out shape."""
+    import numpy as np
+
+    from pftrack.database import build_database
+    from pftrack.evaluation.sequences import render_validation_sequence
+    from pftrack.gait.model import load_default_gait_model
+    from pftrack.gait.sample import sample_walk
+    from pftrack.render.shapes import default_shapes, holdout_shape
+    from pftrack.sources import default_motions
+
+    db = build_database(default_motions(6, 4.0, fps, seed=0), default_shapes()[:3], fps=fps)
+    walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng(walk_seed))
+    walk.name = "held_out_walk"
+    return db, render_validation_sequence(walk, holdout_shape(), fps, height_px=200)

@@ -7,15 +7,14 @@ their true first two frames unless a test corrupts them.
 
 import numpy as np
 import pytest
+from conftest import gait_model_case
 
-from pftrack.database import build_database
 from pftrack.evaluation.metrics import per_frame_joint_error
 from pftrack.evaluation.sequences import render_validation_sequence
 from pftrack.gait.model import load_default_gait_model
 from pftrack.gait.sample import sample_walk
 from pftrack.pose import BONE_INDEX
-from pftrack.render.shapes import default_shapes, holdout_shape
-from pftrack.sources import default_motions
+from pftrack.render.shapes import default_shapes
 from pftrack.track.initialise import swap_left_right
 from pftrack.track.labels import consistent_labels, label_variants, relabel
 from pftrack.track.tracker import Tracker, TrackerSettings
@@ -26,10 +25,9 @@ N_FRAMES = 40
 
 @pytest.fixture(scope="module")
 def case():
-    db = build_database(default_motions(6, 4.0, FPS, seed=0), default_shapes()[:3], fps=FPS)
-    walk = sample_walk(load_default_gait_model(), N_FRAMES, FPS, np.random.default_rng([4, 2]))
-    walk.name = "held_out_walk"
-    seq = render_validation_sequence(walk, holdout_shape(), FPS, height_px=200)
+    db, seq = gait_model_case(N_FRAMES, FPS, [4, 2])
+    assert seq.shape not in {s.shape for s in db.sequences}
+    assert seq.motion not in db.motions
     return db, seq
 
 

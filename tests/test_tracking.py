@@ -13,14 +13,9 @@ twice those figures.
 
 import numpy as np
 import pytest
+from conftest import gait_model_case
 
-from pftrack.database import build_database
 from pftrack.evaluation.metrics import per_frame_joint_error
-from pftrack.evaluation.sequences import render_validation_sequence
-from pftrack.gait.model import load_default_gait_model
-from pftrack.gait.sample import sample_walk
-from pftrack.render.shapes import default_shapes, holdout_shape
-from pftrack.sources import default_motions
 from pftrack.track.tracker import Tracker, TrackerSettings
 
 FPS = 30.0
@@ -34,10 +29,7 @@ OPTIMIZER_BOUND_DEG = 3.0     # measured 0.9
 
 @pytest.fixture(scope="module")
 def case():
-    db = build_database(default_motions(6, 4.0, FPS, seed=0), default_shapes()[:3], fps=FPS)
-    walk = sample_walk(load_default_gait_model(), N_FRAMES, FPS, np.random.default_rng([1, 1]))
-    walk.name = "held_out_walk"
-    seq = render_validation_sequence(walk, holdout_shape(), FPS, height_px=200)
+    db, seq = gait_model_case(N_FRAMES, FPS, [1, 1])
     assert seq.shape not in {s.shape for s in db.sequences}
     assert seq.motion not in db.motions
     return db, seq
