@@ -523,3 +523,18 @@ def test_evaluate_reports_the_three_figures(tmp_path, capsys):
     assert main(["evaluate", "--pred", str(tmp_path / "pred.csv"), "--truth", str(tmp_path / "truth.csv")]) == 0
     o = capsys.readouterr().out
     assert "frames exchanged: 40 %" in o and "3.20 deg" in o and "not joints" in o
+
+
+def test_bone_table_is_each_joint_angles_mean_error():
+    from pftrack.evaluation.swaps import bone_table
+
+    truth = np.zeros((6, 10))
+    est = truth.copy()
+    est[:, 2] = 3.0                 # l_thigh 3 degrees off in every frame
+    est[:2, 6] = 50.0               # the two given frames do not count
+    est[2:, 6] = [170, -170, 0, 0]  # wrapped: 170 and 10 degrees
+    r = {"sequences": [{"truth_joint_angles": truth.tolist(),
+                        "results": {"LD+DM/apf": {"joint_angles": est.tolist()}}}]}
+    d = bone_table(r)["LD+DM/apf"]
+    assert d["l_thigh"] == pytest.approx(3.0) and d["torso"] == 0.0
+    assert d["l_upper_arm"] == pytest.approx((170 + 170) / 4)
