@@ -24,8 +24,8 @@ The left/right labels (docs/tracking.md, "Labels") are kept by three named steps
 - **labels by continuity** at a re-initialisation: of the four labellings of the
   re-initialised pose, the one the frame's full objective (with the dynamics
   from the last estimates) prefers (:func:`_continuous_labels`);
-- **track-level labels** after the last frame: a Viterbi decision per limb group
-  over the whole track (:func:`.labels.consistent_labels`); frames it exchanged
+- **track-level labels** after the last frame: a Viterbi decision over the legs'
+  labels for the whole track (:func:`.labels.consistent_labels`); frames it exchanged
   are ``relabel`` and listed in ``TrackResult.labels``.
 
 The local priors are Huber-robust (``robust_k``): learned from other people, they
@@ -52,7 +52,7 @@ from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAULT_SHRINK,
                   annealed_search)
-from .labels import GROUPS, consistent_labels, label_variants, relabel
+from .labels import TRACK_GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .start import repair_start_pose
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
@@ -115,7 +115,7 @@ class TrackResult:
     settings : dict
     labels : dict
         What the tracker changed in the labels, for ``run.json``: ``relabelled``,
-        limb group (``legs``, ``arms``) -> frames whose left/right labels the
+        limb group (``legs``) -> frames whose left/right labels the
         track-level decision exchanged (their ``ok`` status becomes ``relabel``);
         ``start_repairs``, the limbs of the start poses that were repaired.
     """
@@ -399,7 +399,7 @@ def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tup
 def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float):
     """Apply the track-level labelling decision of each limb group; statuses say where."""
     relabelled = {}
-    for group in GROUPS:
+    for group in TRACK_GROUPS:
         flip = consistent_labels(S, group, fps=fps)
         if flip.any():
             S[flip] = relabel(S[flip], **{group: True})
