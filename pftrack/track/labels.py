@@ -32,14 +32,14 @@ GROUPS = {
 # less above the noise and a change of their labels must pay more. Chosen on truth tracks with
 # exchanges cut in and noise added (docs/tracking.md, "Labels").
 DEFAULT_SIGMA_DEG = 4.0
+DEFAULT_CAP = 25.0
+SWITCH_COST = {"legs": 10.0, "arms": 20.0}
 # The groups the tracker's track-level decision looks at. Not the arms: they swing little and over
 # the trunk they are barely observed, so their estimates jitter about as much as a bounce; on a
 # default-path video test (tests/test_video_track.py) the arms' decision exchanged a correct track's
 # last 8 frames (arm errors 17-25 degrees instead of 2-4). Arms keep the labels they are tracked with
 # and take their labelling by continuity at a re-initialisation.
 TRACK_GROUPS = ("legs",)
-DEFAULT_CAP = 25.0
-SWITCH_COST = {"legs": 10.0, "arms": 20.0}
 
 
 def swap_index(group: str) -> np.ndarray:

@@ -54,8 +54,8 @@ from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAU
                   annealed_search)
 from .labels import TRACK_GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
-from .start import repair_start_pose
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
+from .start import repair_start_pose
 
 METHODS = ("apf", "optimizer")
 DYNAMICS = ("local", "global")
