@@ -79,6 +79,25 @@ def textured_background(height: int, width: int, rng: np.random.Generator) -> np
     return np.clip(np.dstack([base, base * 0.9 + 20, base * 0.8 + 30]), 0, 255)
 
 
+def _padded_walk(n_frames: int, fps: float, seed: int, height_px: float, pad: int,
+                 even: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A held-out gait-model walk's rendered masks (F, H, W) 0/1 with a ``pad`` margin, and its joints (F, 15, 2)."""
+    from .evaluation.sequences import render_validation_sequence
+    from .gait.model import load_default_gait_model
+    from .gait.sample import sample_walk
+    from .render.shapes import holdout_shape
+
+    walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng([seed, 1]))
+    seq = render_validation_sequence(walk, holdout_shape(), fps, height_px=height_px, kinds=())
+    h, w = seq.masks.shape[1:]
+    H, W = h + 2 * pad, w + 2 * pad
+    if even:
+        H, W = H + H % 2, W + W % 2
+    masks = np.zeros((n_frames, H, W), np.uint8)
+    masks[:, pad:pad + h, pad:pad + w] = seq.masks > 0
+    return masks, seq.joints + pad
+
+
 def walking_scene(n_frames: int, fps: float, seed: int = 11, height_px: float = 150.0, pad: int = 24,
                   shadow: bool = False, even: bool = False) -> dict:
     """A held-out gait-model walk composited on a textured, slightly noisy background.
@@ -104,19 +123,8 @@ def walking_scene(n_frames: int, fps: float, seed: int = 11, height_px: float = 
     """
     import cv2
 
-    from .evaluation.sequences import render_validation_sequence
-    from .gait.model import load_default_gait_model
-    from .gait.sample import sample_walk
-    from .render.shapes import holdout_shape
-
-    walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng([seed, 1]))
-    seq = render_validation_sequence(walk, holdout_shape(), fps, height_px=height_px, kinds=())
-    h, w = seq.masks.shape[1:]
-    H, W = h + 2 * pad, w + 2 * pad
-    if even:
-        H, W = H + H % 2, W + W % 2
-    masks = np.zeros((n_frames, H, W), np.uint8)
-    masks[:, pad:pad + h, pad:pad + w] = seq.masks > 0
+    masks, joints = _padded_walk(n_frames, fps, seed, height_px, pad, even)
+    H, W = masks.shape[1:]
     rng = np.random.default_rng(3)
     bg = textured_background(H, W, rng)
     person = np.array([40.0, 70.0, 190.0])
@@ -129,7 +137,7 @@ def walking_scene(n_frames: int, fps: float, seed: int = 11, height_px: float = 
             shadows[k] &= masks[k] == 0
             f[shadows[k] > 0] *= 0.6
         frames.append(np.clip(f + rng.normal(0, 3, f.shape), 0, 255).astype(np.uint8))
-    return {"frames": frames, "masks": masks, "joints": seq.joints + pad, "shadows": shadows}
+    return {"frames": frames, "masks": masks, "joints": joints, "shadows": shadows}
 
 
 def write_video(path, frames, fps: float) -> None:
@@ -178,3 +186,82 @@ def align_silhouettes(masks, size: int) -> np.ndarray:
         keep = (cols >= 0) & (cols < size)
         out[k][:, cols[keep]] = r[:, keep]
     return out
+
+
+# The cluttered scene's figure: shirt and trousers (BGR). Some rectangles take these colours so that
+# the figure crosses patches it cannot be told from by colour (issue 14, "Segmentation that survives clutter").
+SHIRT_BGR = np.array([60.0, 150.0, 200.0])
+TROUSERS_BGR = np.array([110.0, 75.0, 50.0])
+
+
+def cluttered_scene(n_frames: int = 118, fps: float = 30.0, seed: int = 0, height_px: float = 150.0,
+                    pad: int = 24, n_rects: int = 5, drift: float = 0.12, noise: float = 4.0,
+                    rtl: bool = True) -> dict:
+    """A held-out gait-model walk as a two-tone textured figure in a cluttered, drifting scene.
+
+    The figure (shirt above the hips, trousers below, each with a stripe texture)
+    is composited on :func:`textured_background` with ``n_rects`` static coloured
+    rectangles along the walker's path (at least one in the trousers' colour across
+    the legs' rows, one in the shirt's colour, the others random), sensor noise and
+    a slow global illumination drift (a gain from ``1 - drift/2`` to ``1 + drift/2``).
+
+    Parameters
+    ----------
+    n_frames, fps : length and rate of the walk
+    seed : seeds the walk (gait model) and the scene (rectangles, noise)
+    height_px : rendered height of the person
+    pad : background margin around the render, pixels
+    n_rects : number of static rectangles
+    drift : total relative change of the illumination over the sequence
+    noise : sensor noise sigma, grey levels
+    rtl : mirror the scene so the person walks right to left (frames, masks and joints)
+
+    Returns
+    -------
+    dict
+        ``frames`` list of (H, W, 3) uint8 BGR images (height and width even, for the mp4v writer),
+        ``masks`` (F, H, W) uint8 0/1 true silhouettes, ``joints`` (F, 15, 2) true joints in frame pixels
+        (of the frames as returned: mirrored when ``rtl``), ``rects`` list of (x0, y0, x1, y1, bgr).
+    """
+    masks, joints = _padded_walk(n_frames, fps, seed, height_px, pad, even=True)
+    H, W = masks.shape[1:]
+    rng = np.random.default_rng([seed, 2])
+    bg = textured_background(H, W, rng)
+    hip_y = float(np.median(joints[:, 0, 1]))
+    foot_y = float(np.percentile(masks.any(axis=2).nonzero()[1], 99))
+    head_y = float(joints[:, 2, 1].min())
+    rects = []
+    for i in range(n_rects):
+        # The first two cover the legs' rows in the trousers' colour and the torso's in the shirt's.
+        colour = (TROUSERS_BGR if i == 0 else SHIRT_BGR if i == 1
+                  else rng.choice([TROUSERS_BGR, SHIRT_BGR, rng.uniform(30, 230, 3)]))
+        colour = np.asarray(colour, float) + rng.normal(0, 6, 3)
+        rw = int(rng.uniform(0.06, 0.14) * W)
+        x0 = int(rng.uniform(pad, W - pad - rw))
+        if i == 0:
+            y0, y1 = int(hip_y + 0.1 * (foot_y - hip_y)), int(foot_y - 0.2 * (foot_y - hip_y))
+        elif i == 1:
+            y0, y1 = int(head_y + 0.25 * (hip_y - head_y)), int(hip_y)
+        else:
+            y0 = int(rng.uniform(0, H * 0.7))
+            y1 = min(H, y0 + int(rng.uniform(0.15, 0.35) * H))
+        rects.append((x0, y0, x0 + rw, y1, tuple(float(c) for c in colour)))
+        bg[y0:y1, x0:x0 + rw] = colour + rng.normal(0, 3, (y1 - y0, rw, 3))
+    yy, xx = np.mgrid[0:H, 0:W]
+    stripes = 12.0 * np.sin((xx + yy) / 3.0)[..., None]   # the clothes' texture, moving with nothing
+    frames = []
+    for k in range(n_frames):
+        m = masks[k] > 0
+        upper = m & (yy < joints[k, 0, 1])
+        cloth = np.where(upper[..., None], SHIRT_BGR, TROUSERS_BGR) + stripes
+        f = np.where(m[..., None], cloth, bg)
+        gain = 1.0 + drift * (k / max(1, n_frames - 1) - 0.5)
+        f = f * gain + rng.normal(0, noise, f.shape)
+        frames.append(np.clip(f, 0, 255).astype(np.uint8))
+    if rtl:
+        frames = [np.ascontiguousarray(f[:, ::-1]) for f in frames]
+        masks = np.ascontiguousarray(masks[:, :, ::-1])
+        joints = joints.copy()
+        joints[..., 0] = W - 1 - joints[..., 0]
+        rects = [(W - x1, y0, W - x0, y1, c) for x0, y0, x1, y1, c in rects]
+    return {"frames": frames, "masks": masks, "joints": joints, "rects": rects}

@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 from pftrack.errors import PftrackError
-from pftrack.io.silhouettes import (ALIASES, BACKGROUND_MODELS, MaskCleaner, SubtractorSegmenter,
-                                    median_background, resolve_method, silhouettes)
-from pftrack.synthetic import walking_scene
+from pftrack.io.silhouettes import (ALIASES, BACKGROUND_MODELS, BackgroundSegmenter, MaskCleaner,
+                                    SubtractorSegmenter, fill_holes, illumination_gain, mask_box,
+                                    median_background, person_components, resolve_method, silhouettes,
+                                    temporal_vote, voted)
+from pftrack.synthetic import TROUSERS_BGR, cluttered_scene, walking_scene
 
 N = 20
 FPS = 15.0
@@ -110,6 +112,99 @@ def test_cleaner_keeps_the_largest_component_filled():
     clean = MaskCleaner(raw.shape)(raw)
     assert clean[40:50, 40:50].all() and clean[22:78, 32:58].all()     # corners are rounded by the opening
     assert clean[:, 85:].sum() == 0 and clean[:15].sum() == 0
+
+
+def _figure():
+    """A hand-made person: a body blob with a hole, a foot cut off below it, a speck and a far blob."""
+    raw = np.zeros((120, 100), np.uint8)
+    raw[10:70, 30:60] = 1                    # body
+    raw[30:40, 40:50] = 0                    # a hole
+    raw[80:95, 35:50] = 1                    # the foot, cut off by a patch of its own colour
+    raw[2:4, 5:7] = 1                        # a speck
+    raw[60:100, 85:99] = 1                   # clutter far away, smaller than the body
+    return raw
+
+
+def test_fill_holes_closes_enclosed_background_only():
+    raw = _figure()
+    f = fill_holes(raw)
+    assert f[30:40, 40:50].all() and f[70:80, :80].sum() == 0     # the hole is filled, the gap to the foot is not
+    assert (f >= raw).all() and f.sum() == raw.sum() + 100
+
+
+def test_person_components_keep_the_pieces_near_the_person():
+    raw = _figure()
+    keep = person_components(raw, min_area=30, near=0.2)
+    assert keep[10:70, 30:60].sum() == raw[10:70, 30:60].sum()  # body (hole not filled here)
+    assert keep[80:95, 35:50].all()                              # the foot, 10 px below: kept
+    assert not person_components(raw, 30)[80:95, 35:50].any()    # by default only what touches the box
+    assert (person_components(raw, 30, previous=(30, 10, 60, 95)) == keep).all()  # ... or the previous one
+    assert keep[2:4, 5:7].sum() == 0 and keep[:, 80:].sum() == 0  # speck and far clutter: dropped
+    assert not person_components(raw, min_area=5000).any()
+    assert mask_box(keep) == (30, 10, 60, 95) and mask_box(np.zeros((3, 3))) is None
+
+
+def test_person_components_follow_the_previous_box():
+    """When the clutter is the largest blob, the previous frame's box picks the person."""
+    raw = np.zeros((120, 200), np.uint8)
+    raw[10:110, 120:190] = 1                 # a big static patch
+    raw[20:80, 20:50] = 1                    # the person, smaller
+    keep = person_components(raw, 30, previous=(18, 18, 52, 82))
+    assert keep[20:80, 20:50].all() and keep[:, 100:].sum() == 0
+    assert person_components(raw, 30)[10:110, 120:190].all()     # no previous box: the largest
+
+
+def test_cleaner_keeps_the_cut_off_foot_and_fills_the_hole():
+    clean = MaskCleaner(_figure().shape)
+    whole = _figure()
+    whole[70:80, 35:50] = 1                  # the frame before: the leg not yet cut
+    clean(whole)
+    out = clean(_figure())
+    assert out[30:40, 40:50].all() and out[82:93, 37:48].all()
+    assert out[:5].sum() == 0 and out[:, 80:].sum() == 0
+    assert clean.previous == mask_box(out)
+
+
+def test_temporal_vote_adds_what_both_neighbours_hold():
+    a = np.zeros((10, 10), np.uint8)
+    a[2:8, 2:8] = 1
+    b = a.copy()
+    b[4:6, 4:6] = 0                          # a flicker hole in the middle frame
+    b[0, 9] = 1                              # a pixel only the middle frame has: kept (the vote only adds)
+    out = temporal_vote(a, b, a)
+    assert (out == (a | b)).all()
+    assert (temporal_vote(None, b, a) == b).all()
+    stream = list(voted([a, b, a]))
+    assert len(stream) == 3 and (stream[1] == out).all() and (stream[0] == a).all()
+    assert list(voted([])) == []
+
+
+def test_illumination_drift_is_divided_out():
+    """The light up 10 %: the gain is found, and a faint person (18 levels off) is still foreground."""
+    rng = np.random.default_rng(0)
+    bg = rng.uniform(90, 160, (80, 60, 3)).astype(np.uint8)
+    img = bg.astype(float) * 1.1
+    img[20:60, 20:40] += 30.0                 # the person, 30 levels above the brighter scene
+    img = np.clip(img + rng.normal(0, 2, img.shape), 0, 255).astype(np.uint8)
+    np.testing.assert_allclose(illumination_gain(img, bg), 1.1, atol=0.01)
+    raw = BackgroundSegmenter(bg).raw(img)
+    assert raw[20:60, 20:40].mean() > 0.95 and raw[:15].mean() < 0.01
+
+
+def test_cluttered_scene_walks_right_to_left_past_its_own_colours():
+    """The benchmark scene of docs/video_tracking.md ("Cluttered scenes"): its truth is in the frames' pixels."""
+    sc = cluttered_scene(12, 30.0, seed=0)
+    frames, masks, joints = sc["frames"], sc["masks"], sc["joints"]
+    H, W = masks.shape[1:]
+    assert len(frames) == 12 and frames[0].shape == (H, W, 3) and H % 2 == 0 and W % 2 == 0
+    xs = [np.nonzero(m)[1].mean() for m in masks]
+    assert xs[-1] < xs[0] - 5                                   # right to left
+    root = joints[:, 0].round().astype(int)
+    assert all(masks[k, y, x] for k, (x, y) in enumerate(root))  # the root lies on the silhouette
+    x0, y0, x1, y1, colour = sc["rects"][0]
+    assert np.abs(np.array(colour) - TROUSERS_BGR).max() < 25    # a patch of the trousers' colour
+    inside = frames[0][y0:y1, x0:x1][~masks[0, y0:y1, x0:x1].astype(bool)]
+    assert np.abs(inside.mean(axis=0) - np.array(colour) * 0.94).max() < 8   # the light starts 6 % down
 
 
 if __name__ == "__main__":

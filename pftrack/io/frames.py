@@ -12,8 +12,11 @@ colour images use their brightest channel).
 * more than ``MAX_FOREGROUND_FRACTION`` of the frame foreground (an all-white or
   inverted frame, a lighting change under background subtraction) cannot be a
   walking person: the frame is emptied (the tracker marks it ``no_silhouette``);
-* of several connected components (two people, specks) the largest is kept, with
-  its own pixels (holes are not filled);
+* of several connected components the person's are kept
+  (:func:`pftrack.io.silhouettes.person_components`: the largest, or the one on the
+  previous frame's box, and the pieces touching its box or the previous one: clutter
+  can cut a foot off), with their own pixels (holes are not filled); another person
+  and specks away from the person are dropped;
 * a kept silhouette shorter than ``MIN_PERSON_HEIGHT`` pixels is too small to fit a
   body model to: the frame is emptied;
 * a person touching or cut by the image border is kept as it is.
@@ -118,13 +121,14 @@ class PersonCheck:
     first: dict = field(default_factory=dict)
     reasons: dict = field(default_factory=dict)
     _t: int = 0
+    _box: tuple | None = None
 
     def check(self, mask: np.ndarray) -> tuple[np.ndarray, str | None, str | None]:
         """(silhouette, None, None), or (empty mask, reason key, message) for a frame without a person.
 
         Keys: ``mostly_foreground``, ``too_small``.
         """
-        from .silhouettes import largest_component
+        from .silhouettes import mask_box, person_components
 
         m = np.asarray(mask) > 0
         if not m.any():
@@ -134,7 +138,9 @@ class PersonCheck:
             return (np.zeros(m.shape, np.uint8), "mostly_foreground",
                     f"{frac:.0%} of the frame is foreground (more than {self.max_fraction:.0%}: "
                     "an all-white or inverted frame?)")
-        keep = largest_component(m, 0, fill_holes=False)
+        # The person's pieces, not only the largest: clutter may have cut a limb off (issue 14).
+        keep = person_components(m, 0, self._box)
+        self._box = mask_box(keep)
         rows = np.flatnonzero(keep.any(axis=1))
         height = int(rows[-1] - rows[0] + 1) if rows.size else 0
         if height < self.min_height:

@@ -10,7 +10,8 @@
   frames spread evenly over the whole input (a walker crosses the image, so every
   pixel shows the background in most of them):
 
-  - ``median``: their median image; a pixel is foreground when its largest channel
+  - ``median``: their median image, scaled to each frame's light
+    (:func:`illumination_gain`); a pixel is foreground when its largest channel
     difference to it exceeds ``max(min_threshold, k * noise)`` (``noise``: robust
     spread of the differences);
   - ``mog2`` / ``knn``: OpenCV's Gaussian-mixture (Zivkovic 2004) and
@@ -20,10 +21,14 @@
     to every frame in order with a small learning rate (slow light changes are
     followed). Their shadow label (127) counts as background.
 
-  Every model's raw mask then gets the same clean-up: a morphological opening and
-  closing (kernels scaled to the image), the largest connected component, its holes
-  filled. A component smaller than ``min_area`` of the image gives an empty mask
-  (the frame is marked ``no_silhouette`` by the tracker).
+  Every model's raw mask then gets the same clean-up (:class:`MaskCleaner`): a
+  morphological opening and closing (kernels scaled to the image), the person's
+  connected components (the largest, or the one on the previous frame's box, and the
+  pieces near it: clutter of the person's own colour cuts a leg off), their holes
+  filled (optionally, :func:`temporal_vote` then adds the pixels both neighbouring
+  frames hold).
+  A main component smaller than ``min_area`` of the image gives an empty mask (the
+  frame is marked ``no_silhouette`` by the tracker).
 """
 
 from __future__ import annotations
@@ -125,8 +130,116 @@ def largest_component(mask: np.ndarray, min_area: int, fill_holes: bool = True) 
     return out if fill_holes else out & (mask > 0)
 
 
+def fill_holes(mask: np.ndarray) -> np.ndarray:
+    """``mask`` (0/1) with every background region not connected to the image border set to 1."""
+    m = (np.asarray(mask) > 0).astype(np.uint8)
+    # Flood the background from a 1-pixel frame round the image: what the flood misses is enclosed.
+    padded = np.pad(m, 1)
+    flood = padded.copy()
+    cv2.floodFill(flood, None, (0, 0), 1)
+    return m | (flood[1:-1, 1:-1] == 0).astype(np.uint8)
+
+
+# A piece of the person split off by clutter (a leg cut where it crosses a patch of its own colour)
+# touches the main component's box or the previous frame's box, grown by this fraction of the main
+# component's height. 0, because the previous box already carries a piece from the frame before the
+# cut, while a margin also keeps the remnants of a cast shadow beside the feet (tests/test_segmentation.py's
+# shadow scene, MOG2: mean IoU 0.864 with 0, 0.847 with 0.35; the cluttered scenes: equal).
+NEAR_FRACTION = 0.0
+# ... and is at least this fraction of the main component's area (smaller ones are speckle).
+MIN_PIECE_FRACTION = 0.01
+
+Box = tuple[int, int, int, int]          # x0, y0, x1, y1, exclusive ends
+
+
+def _overlaps(a: Box, b: Box) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _grow(b: Box, margin: float) -> Box:
+    m = int(round(margin))
+    return b[0] - m, b[1] - m, b[2] + m, b[3] + m
+
+
+def mask_box(mask: np.ndarray) -> Box | None:
+    """The bounding box (x0, y0, x1, y1, ends exclusive) of a mask's pixels, None if it is empty."""
+    ys, xs = np.nonzero(np.asarray(mask))
+    if not len(ys):
+        return None
+    return int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
+
+
+def person_components(mask: np.ndarray, min_area: int = 0, previous: Box | None = None,
+                      near: float = NEAR_FRACTION, min_piece: float = MIN_PIECE_FRACTION) -> np.ndarray:
+    """The person's connected components of a mask: the main one and the pieces near it.
+
+    Clutter cuts a silhouette into pieces (a leg crossing a patch of its own colour
+    leaves the foot as a separate blob); keeping only the largest component drops
+    them. The main component is the largest one overlapping the previous frame's box
+    (the largest overall when there is no previous box or none overlaps); other
+    components are kept when they touch the main one's box, or the previous box,
+    grown by ``near`` times the main component's height (:data:`NEAR_FRACTION`),
+    and are at least ``min_piece`` of its area.
+
+    Parameters
+    ----------
+    mask : (H, W) array
+        Non-zero: foreground.
+    min_area : int
+        The main component's smallest area, pixels (below it: an empty mask).
+    previous : (x0, y0, x1, y1), optional
+        The previous frame's person box (:func:`mask_box`).
+    near, min_piece : float
+        See above.
+
+    Returns
+    -------
+    (H, W) uint8 0/1
+        The kept components' own pixels (holes are not filled here: :func:`fill_holes`).
+    """
+    m = (np.asarray(mask) > 0).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    out = np.zeros(m.shape, np.uint8)
+    if n <= 1:
+        return out
+    area = stats[1:, cv2.CC_STAT_AREA]
+    boxes = [(int(x), int(y), int(x + w), int(y + h)) for x, y, w, h in stats[1:, :4]]
+    order = np.argsort(-area, kind="stable")
+    main = int(order[0])
+    if previous is not None:
+        hit = [int(i) for i in order if _overlaps(boxes[i], previous)]
+        main = hit[0] if hit else main
+    if area[main] < max(1, min_area):
+        return out
+    margin = near * (boxes[main][3] - boxes[main][1])
+    zones = [_grow(boxes[main], margin)] + ([_grow(previous, margin)] if previous is not None else [])
+    keep = [i for i in range(n - 1) if i == main or
+            (area[i] >= min_piece * area[main] and any(_overlaps(boxes[i], z) for z in zones))]
+    return np.isin(labels, np.asarray(keep) + 1).astype(np.uint8)
+
+
+def temporal_vote(before: np.ndarray | None, mask: np.ndarray, after: np.ndarray | None) -> np.ndarray:
+    """``mask`` with the pixels that both neighbouring frames' masks hold added (a 2-of-3 vote that only adds).
+
+    A static patch of the person's own colour takes a limb out of one frame while
+    the limb, moving, is outside the patch in the frames before and after; a full
+    majority vote would also erode the fast limbs' edges, so nothing is removed.
+    Missing neighbours (the first and last frame) leave the mask as it is.
+    """
+    m = (np.asarray(mask) > 0).astype(np.uint8)
+    if before is None or after is None:
+        return m
+    return m | ((np.asarray(before) > 0) & (np.asarray(after) > 0)).astype(np.uint8)
+
+
 class MaskCleaner:
-    """The clean-up of every background model's raw mask: opening, closing, largest component filled."""
+    """The clean-up of every background model's raw mask.
+
+    Opening (speckle) and closing (small gaps), the person's components
+    (:func:`person_components`: the main one, chosen by the previous call's box, and
+    the pieces near it), their holes filled. Call it on a sequence's masks in order:
+    it remembers the last box.
+    """
 
     def __init__(self, shape: tuple[int, ...], min_area: float = 0.002):
         h, w = shape[:2]
@@ -134,15 +247,48 @@ class MaskCleaner:
         r = max(1, round(min(h, w) / 200))
         self.open_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
         self.close_k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (4 * r + 1, 4 * r + 1))
+        self.previous: Box | None = None
 
     def __call__(self, raw: np.ndarray) -> np.ndarray:
         m = cv2.morphologyEx(raw.astype(np.uint8), cv2.MORPH_OPEN, self.open_k)
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, self.close_k)
-        return largest_component(m, self.min_area)
+        out = fill_holes(person_components(m, self.min_area, self.previous))
+        self.previous = mask_box(out)
+        return out
 
 
-def _difference(img: np.ndarray, background: np.ndarray) -> np.ndarray:
-    d = np.abs(img.astype(np.int16) - background)
+def voted(raw_masks: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
+    """:func:`temporal_vote` over a stream of masks, one frame behind (each needs the next)."""
+    before = current = None
+    for nxt in raw_masks:
+        if current is not None:
+            yield temporal_vote(before, current, nxt)
+        before, current = current, nxt
+    if current is not None:
+        yield temporal_vote(before, current, None)
+
+
+def illumination_gain(img: np.ndarray, background: np.ndarray, step: int = 4) -> np.ndarray:
+    """Per-channel gain of ``img`` over ``background``: the median ratio over a grid of pixels.
+
+    A slow light change scales the whole scene; the person covers a small part of
+    it, so the median ignores them. Without this, a few per cent of drift raises
+    every pixel's difference and, through the noise estimate, the threshold, and the
+    person's faint parts (clothes close to the background) are lost.
+    """
+    i = np.asarray(img, np.float32)[::step, ::step]
+    b = np.asarray(background, np.float32)[::step, ::step]
+    if i.ndim == 2:
+        i, b = i[..., None], b[..., None]
+    gains = []
+    for c in range(i.shape[-1]):
+        ok = b[..., c] > 10.0                   # dark pixels give unstable ratios
+        gains.append(float(np.median(i[..., c][ok] / b[..., c][ok])) if ok.any() else 1.0)
+    return np.asarray(gains if np.ndim(img) == 3 else gains[0], np.float32)
+
+
+def _difference(img: np.ndarray, background: np.ndarray, gain: np.ndarray | float = 1.0) -> np.ndarray:
+    d = np.abs(img.astype(np.float32) - gain * background)
     return d if d.ndim == 2 else d.max(axis=2)
 
 
@@ -157,8 +303,8 @@ class BackgroundSegmenter:
         self.clean = MaskCleaner(background.shape, min_area)
 
     def raw(self, img: np.ndarray) -> np.ndarray:
-        """The thresholded difference, before the clean-up."""
-        d = _difference(img, self.background)
+        """The thresholded difference to the background scaled to the frame's light, before the clean-up."""
+        d = _difference(img, self.background, illumination_gain(img, self.background))
         noise = 1.4826 * float(np.median(d)) + 1.0
         return (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
 
@@ -221,7 +367,7 @@ def resolve_method(source, method: str = "auto") -> str:
 
 
 def silhouettes(source, method: str = "auto", n_background: int = 25,
-                progress: Progress | None = None) -> tuple[str, Iterator[np.ndarray]]:
+                progress: Progress | None = None, vote: bool = False) -> tuple[str, Iterator[np.ndarray]]:
     """The kind of segmentation used (``binary`` or ``background``) and the masks of ``source``.
 
     Parameters
@@ -235,6 +381,12 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
         Frames the background models are built from.
     progress : callable, optional
         ``progress(done, total)`` during the pass that builds the background model.
+    vote : bool
+        Add :func:`temporal_vote`'s pixels to the segmented masks. Off by default: on
+        the walks of tests/test_segmentation.py (15 fps) it lowers the mean IoU from
+        0.90 to 0.88 (the legs' positions before and after overlap outside the
+        current legs), and on the cluttered scenes of docs/video_tracking.md it does
+        not help (mean IoU 0.80 either way).
 
     Returns
     -------
@@ -249,4 +401,5 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
     picked = sample_frames(source, len(source), n_background, progress)
     bg = np.median(np.stack(picked), axis=0).astype(np.uint8)
     seg = BackgroundSegmenter(bg) if method == "median" else SubtractorSegmenter(method, picked, bg)
-    return "background", (seg(img) for img in source)
+    masks = (seg(img) for img in source)
+    return "background", voted(masks) if vote else masks

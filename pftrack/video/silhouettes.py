@@ -1,7 +1,7 @@
 """The silhouettes stage: the masks of an input, from ``--masks`` or by segmenting its frames.
 
 Every mask then passes :class:`pftrack.io.frames.PersonCheck` (all-foreground and tiny
-silhouettes emptied, the largest component kept). The first masks are read ahead
+silhouettes emptied, the person's components kept). The first masks are read ahead
 (:attr:`Silhouettes.head`: the walking direction, the initial poses and the body's
 size come from them); the rest stay a lazy stream so a long video is never held
 in memory.
