@@ -12,7 +12,7 @@ import pytest
 
 from pftrack.errors import PftrackError
 from pftrack.io.silhouettes import (ALIASES, BACKGROUND_MODELS, BackgroundSegmenter, MaskCleaner,
-                                    SubtractorSegmenter, fill_holes, illumination_gain, mask_box,
+                                    SubtractorSegmenter, fill_holes, illumination_gain, local_contrast, mask_box,
                                     median_background, person_components, resolve_method, silhouettes,
                                     temporal_vote, voted)
 from pftrack.synthetic import TROUSERS_BGR, cluttered_scene, walking_scene
@@ -205,6 +205,35 @@ def test_cluttered_scene_walks_right_to_left_past_its_own_colours():
     assert np.abs(np.array(colour) - TROUSERS_BGR).max() < 25    # a patch of the trousers' colour
     inside = frames[0][y0:y1, x0:x1][~masks[0, y0:y1, x0:x1].astype(bool)]
     assert np.abs(inside.mean(axis=0) - np.array(colour) * 0.94).max() < 8   # the light starts 6 % down
+
+
+def test_striped_clothes_on_a_flat_patch_of_their_colour_are_found_by_texture():
+    """Colour alone misses a striped figure (12 levels) on a flat patch of its colour; local contrast,
+    where the background has a colour of the person's palette (seen in an earlier frame), finds it."""
+    rng = np.random.default_rng(1)
+    bg = np.full((90, 180, 3), 150, np.uint8)
+    bg[:, :90] = (110, 75, 50)                 # a flat patch of the trousers' colour
+    yy, xx = np.mgrid[0:90, 0:180]
+
+    def frame(x0):
+        img = bg.astype(float) + rng.normal(0, 2, bg.shape)
+        person = (yy >= 20) & (yy < 70) & (xx >= x0) & (xx < x0 + 30)
+        img[person] = (110, 75, 50) + 12 * np.sin((xx + yy)[person] / 3.0)[:, None]
+        return np.clip(img, 0, 255).astype(np.uint8), person
+
+    assert local_contrast(bg)[:, 5:80].max() < 1e-3
+    seen, _ = frame(130)                       # over the grey: found by colour, its colours learnt
+    img, person = frame(30)                    # over the patch of its colour
+    assert local_contrast(img)[30:60, 35:55].min() > 3
+    colour_only = BackgroundSegmenter(bg, texture=False)
+    colour_only.raw(seen)
+    assert colour_only.raw(img)[person].mean() < 0.1
+    seg = BackgroundSegmenter(bg)
+    assert seg.raw(seen)[25:65, 135:155].all()
+    both = seg.raw(img)
+    assert both[25:65, 35:55].mean() > 0.95                   # the inside: found
+    assert both[~person].mean() < 0.01                        # no halo beyond the figure (the erosion)
+    assert BackgroundSegmenter(bg).raw(img)[person].mean() < 0.1    # no palette yet: colour only
 
 
 if __name__ == "__main__":

@@ -13,7 +13,9 @@
   - ``median``: their median image, scaled to each frame's light
     (:func:`illumination_gain`); a pixel is foreground when its largest channel
     difference to it exceeds ``max(min_threshold, k * noise)`` (``noise``: robust
-    spread of the differences);
+    spread of the differences), or its local contrast differs from the
+    background's (:func:`local_contrast`: textured clothes on a flat patch of their
+    own colour);
   - ``mog2`` / ``knn``: OpenCV's Gaussian-mixture (Zivkovic 2004) and
     K-nearest-neighbours (Zivkovic and van der Heijden 2006) subtractors, trained on
     those frames with the person blanked out by the median background (trained on
@@ -292,21 +294,100 @@ def _difference(img: np.ndarray, background: np.ndarray, gain: np.ndarray | floa
     return d if d.ndim == 2 else d.max(axis=2)
 
 
+# The texture cue: local contrast (grey-level standard deviation) in a TEXTURE_WINDOW square. A pixel
+# is foreground when the frame's and the background's differ by more than their median difference
+# (the frame's own noise adds contrast everywhere: a bias, not a spread) plus TEXTURE_MARGIN; then
+# eroded by the window, since a window straddling the person's edge differs from the background
+# however alike the colours. 2.5 grey levels: on seed 1 of the cluttered scenes of docs/video_tracking.md
+# (noise sigma 4, median difference 0.5) the mean IoU is 0.857 with it; fixed thresholds of 3 and 4
+# (before the palette below) gave 0.858 and 0.811, and a fixed threshold does not follow the noise.
+TEXTURE_WINDOW = 7
+TEXTURE_MARGIN = 2.5
+
+
+def local_contrast(img: np.ndarray, window: int = TEXTURE_WINDOW) -> np.ndarray:
+    """(H, W) float32 standard deviation of the grey level (mean of the channels) in a ``window`` square."""
+    g = np.asarray(img, np.float32)
+    g = g.mean(axis=2) if g.ndim == 3 else g
+    m = cv2.blur(g, (window, window))
+    return np.sqrt(np.maximum(cv2.blur(g * g, (window, window)) - m * m, 0.0))
+
+
+# The person's palette: colours in COLOUR_BINS levels per channel; a bin is the person's when it holds
+# at least COLOUR_SHARE of the colour-foreground pixels seen so far (decayed by PALETTE_DECAY a frame),
+# so a colour hidden in this frame (trousers on a patch of their colour) still counts.
+COLOUR_BINS = 8
+COLOUR_SHARE = 0.02
+PALETTE_DECAY = 0.9
+
+
+def colour_bins(img: np.ndarray) -> np.ndarray:
+    """(H, W) int: each pixel's coarse colour bin (:data:`COLOUR_BINS` levels per channel)."""
+    q = np.asarray(img).astype(np.int32) // (256 // COLOUR_BINS)
+    if q.ndim == 2:
+        return q
+    return np.ravel_multi_index(tuple(np.moveaxis(q, -1, 0)), (COLOUR_BINS,) * q.shape[-1])
+
+
+def grow_bins(worn: np.ndarray, channels: int) -> np.ndarray:
+    """Flat 0/1 bin flags grown by one bin along every channel (neighbouring shades count)."""
+    cube = worn.reshape((COLOUR_BINS,) * channels)
+    out = cube.copy()
+    for axis in range(channels):
+        for shift in (1, -1):
+            rolled = np.roll(cube, shift, axis=axis)
+            edge = [slice(None)] * channels
+            edge[axis] = 0 if shift == 1 else -1          # no wrap-around from the last bin to the first
+            rolled[tuple(edge)] = 0
+            out |= rolled
+    return out.reshape(-1)
+
+
 class BackgroundSegmenter:
-    """Foreground masks of frames against a fixed (median) background image."""
+    """Foreground masks of frames against a fixed (median) background image.
+
+    A pixel is foreground when its colour differs from the background's (scaled to
+    the frame's light) or, with ``texture``, when its local contrast does
+    (:func:`local_contrast`) and the background there has a colour of the person's
+    palette (learnt from the pixels found by colour, frame after frame): clothes of
+    the background's colour but with a texture (stripes, folds) crossing a flat
+    patch are lost by the colour alone. Call it on a sequence's frames in order.
+    """
 
     def __init__(self, background: np.ndarray, min_threshold: float = 25.0, k: float = 4.0,
-                 min_area: float = 0.002):
+                 min_area: float = 0.002, texture: bool = True):
         self.background = background.astype(np.int16)
         self.min_threshold = min_threshold
         self.k = k
         self.clean = MaskCleaner(background.shape, min_area)
+        self.texture = local_contrast(background) if texture else None
+        self._background_bins = colour_bins(background)
+        self._palette: np.ndarray | None = None
+        self._erode = np.ones((TEXTURE_WINDOW, TEXTURE_WINDOW), np.uint8)
 
     def raw(self, img: np.ndarray) -> np.ndarray:
         """The thresholded difference to the background scaled to the frame's light, before the clean-up."""
-        d = _difference(img, self.background, illumination_gain(img, self.background))
+        gain = illumination_gain(img, self.background)
+        d = _difference(img, self.background, gain)
         noise = 1.4826 * float(np.median(d)) + 1.0
-        return (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
+        fg = (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
+        if self.texture is None:
+            return fg
+        dt = np.abs(local_contrast(img) - float(np.mean(gain)) * self.texture)
+        tex = (dt > float(np.median(dt)) + TEXTURE_MARGIN).astype(np.uint8)
+        # Only where the background has a colour the person wears: elsewhere the colour cue decides,
+        # and the texture cue's band along every edge would fill the gaps between thin limbs.
+        tex &= self._person_coloured(img, fg)
+        return fg | cv2.erode(tex, self._erode)
+
+    def _person_coloured(self, img: np.ndarray, fg: np.ndarray) -> np.ndarray:
+        """Background pixels of (a shade next to) a colour of the person's palette, 0/1."""
+        channels = 1 if img.ndim == 2 else img.shape[2]
+        seen = np.bincount(colour_bins(img)[fg > 0], minlength=COLOUR_BINS ** channels).astype(float)
+        self._palette = seen if self._palette is None else PALETTE_DECAY * self._palette + seen
+        total = self._palette.sum()
+        worn = (self._palette >= COLOUR_SHARE * total) & (total > 0)
+        return grow_bins(worn.astype(np.uint8), channels)[self._background_bins]
 
     def __call__(self, img: np.ndarray) -> np.ndarray:
         return self.clean(self.raw(img))
@@ -385,8 +466,8 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
         Add :func:`temporal_vote`'s pixels to the segmented masks. Off by default: on
         the walks of tests/test_segmentation.py (15 fps) it lowers the mean IoU from
         0.90 to 0.88 (the legs' positions before and after overlap outside the
-        current legs), and on the cluttered scenes of docs/video_tracking.md it does
-        not help (mean IoU 0.80 either way).
+        current legs), and on the cluttered scenes of docs/video_tracking.md (colour
+        cue only) it did not help (mean IoU 0.80 either way).
 
     Returns
     -------
