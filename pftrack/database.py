@@ -97,7 +97,12 @@ class MotionDatabase:
 
     def without_motion(self, motion: str) -> "MotionDatabase":
         """The database without every sequence of ``motion`` (any body shape)."""
-        return self.subset([k for k, s in enumerate(self.sequences) if s.motion != motion])
+        return self.without_motions([motion])
+
+    def without_motions(self, motions) -> "MotionDatabase":
+        """The database without every sequence of any of ``motions`` (e.g. all trials of a subject)."""
+        gone = set(motions)
+        return self.subset([k for k, s in enumerate(self.sequences) if s.motion not in gone])
 
     def resampled(self, fps: float) -> "MotionDatabase":
         """The database at another frame rate (see :func:`resample_database`)."""

@@ -55,4 +55,6 @@ def gait_model_case(n_frames: int, fps: float, walk_seed):
     db = build_database(default_motions(6, 4.0, fps, seed=0), default_shapes()[:3], fps=fps)
     walk = sample_walk(load_default_gait_model(), n_frames, fps, np.random.default_rng(walk_seed))
     walk.name = "held_out_walk"
-    return db, render_validation_sequence(walk, holdout_shape(), fps, height_px=200)
+    seq = render_validation_sequence(walk, holdout_shape(), fps, height_px=200)
+    assert seq.shape not in {s.shape for s in db.sequences} and seq.motion not in db.motions
+    return db, seq

@@ -68,9 +68,9 @@ def run_identity_benchmark(mocap, db_path: str, cases=DEFAULT_CASES, method: str
             raise PftrackError(f"trial {trial} is not in {', '.join(map(str, mocap))}")
         seq = render_validation_sequence(to_camera(trials[trial].load()), get_shape(shape), db.fps,
                                          n_frames=frames)
-        keep = [k for k, q in enumerate(db.sequences) if subject.get(q.motion) != subject[trial]]
+        held_out = db.without_motions(m for m in db.motions if subject.get(m) == subject[trial])
         t0 = time.perf_counter()
-        res = Tracker(db.subset(keep), seq.bodies["deformable"], settings).track(seq.masks, seq.truth[:2])
+        res = Tracker(held_out, seq.bodies["deformable"], settings).track(seq.masks, seq.truth[:2])
         f = label_errors(res.states[2:], seq.truth[2:]).figures()
         row = {"case": case, "subject": subject[trial], "frames": len(seq), **f,
                "status_counts": {s: res.status.count(s) for s in sorted(set(res.status))},

@@ -303,8 +303,7 @@ def run_task(task: dict, db=None) -> dict:
     db_all = db if db is not None else _DB
     seq = _sequence(task)
     # The held-out trials: the sequence's own (holdout "trial") or every trial of its subject.
-    held_out = set(task["held_out_trials"])
-    db_seq = db_all.subset([k for k, s in enumerate(db_all.sequences) if s.motion not in held_out])
+    db_seq = db_all.without_motions(task["held_out_trials"])
     base = TrackerSettings(**task["settings"])
     t0 = time.perf_counter()
     if task["kind"] == "main":

@@ -58,8 +58,7 @@ def held_out_database(db, seq, holdout: str = "trial", subjects: dict | None = N
     """The database without the sequence's trial (``trial``) or every trial of its subject (``subject``)."""
     if holdout == "trial":
         return db.without_motion(seq.motion)
-    gone = {m for m in db.motions if (subjects or {}).get(m, m.split("_")[0]) == seq.subject}
-    return db.subset([k for k, q in enumerate(db.sequences) if q.motion not in gone])
+    return db.without_motions(m for m in db.motions if (subjects or {}).get(m, m.split("_")[0]) == seq.subject)
 
 
 def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None,

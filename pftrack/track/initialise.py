@@ -40,8 +40,9 @@ from ..errors import PftrackError
 from ..features import silhouette_feature
 from ..local.prior import fit_static_prior
 from ..local.retrieval import DEFAULT_REGION_SIZE, RetrievalIndex, nearest
-from ..pose import BONE_INDEX, N_BONES, N_DOF, N_JOINT_ANGLES
+from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from .apf import annealed_search
+from .labels import relabel
 from .objective import DEFAULT_WEIGHTS, Objective
 
 INIT_FRAMES = 2
@@ -56,13 +57,6 @@ REFINE_VIRTUAL_STD = 2.0      # degrees, virtual angles
 REFINE_ROOT_FRAC = 0.02       # fraction of the body height
 PRIOR_MIN_STD = 3.0           # degrees, as the tracker's TrackerSettings.prior_min_std
 
-_PAIRS = (("l_thigh", "r_thigh"), ("l_shin", "r_shin"), ("l_upper_arm", "r_upper_arm"),
-          ("l_forearm", "r_forearm"), ("v_l_hip", "v_r_hip"), ("v_l_shoulder", "v_r_shoulder"))
-SWAP_INDEX = np.arange(N_DOF)
-for _l, _r in _PAIRS:
-    SWAP_INDEX[BONE_INDEX[_l]], SWAP_INDEX[BONE_INDEX[_r]] = BONE_INDEX[_r], BONE_INDEX[_l]
-
-
 def swap_left_right(states: np.ndarray) -> np.ndarray:
     """The states with the subject's left and right limbs exchanged (an involution).
 
@@ -75,8 +69,7 @@ def swap_left_right(states: np.ndarray) -> np.ndarray:
     numpy.ndarray
         Same shape; the angles of each left bone moved to its right bone and back.
     """
-    s = np.asarray(states, float)
-    return s[..., SWAP_INDEX[:s.shape[-1]]].copy()
+    return relabel(states, legs=True, arms=True)
 
 
 def default_init_frames(fps: float) -> int:
