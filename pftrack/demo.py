@@ -53,14 +53,11 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     """
     from .api import evaluate_files
     from .errors import PftrackError
-    from .evaluation.metrics import per_frame_joint_error
     from .gait.model import load_default_gait_model
     from .gait.sample import sample_walk
     from .outputs import write_render
-    from .posesio import read_poses_csv
     from .render.renderer import render_sequence
     from .render.shapes import holdout_shape
-    from .track.initialise import swap_left_right
     from .video import TrackOptions, track_inputs
 
     out = Path(out_dir)
@@ -81,14 +78,16 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     t2 = time.perf_counter()
     run = read_json(out / "run.json")
     ev = evaluate_files(out / "poses.csv", out / "truth.csv")
-    pred, truth = read_poses_csv(out / "poses.csv"), read_poses_csv(out / "truth.csv")
-    swapped = float(np.nanmean(per_frame_joint_error(pred.angles, swap_left_right(truth.angles))))
+    # The exchanged-truth error per frame is part of the evaluation (DESIGN.md "Left/right labels").
+    swapped = float(np.nanmean([f["joint_exchanged_deg"] for f in ev["per_frame"]
+                                if f["joint_exchanged_deg"] is not None]))
     jae = ev["joint_angle_error_deg"]
     report = {"frames": int(n_frames), "fps": fps, "shape": shape.name, "seed": int(seed),
               "joint_angle_error_deg": round(jae, 3),
               "joint_angle_error_after_init_deg": round(ev["joint_angle_error_after_init_deg"], 3),
               "joint_angle_error_left_right_swapped_deg": round(swapped, 3),
-              "joint_angle_error_up_to_left_right_deg": round(min(jae, swapped), 3),
+              "joint_angle_error_up_to_left_right_deg": round(ev["joint_angle_error_relabelled_deg"], 3),
+              "frames_exchanged": round(ev["frames_exchanged"], 3),
               "left_right": "as the truth" if jae <= swapped else "swapped",
               "virtual_angle_error_deg": round(ev["virtual_angle_error_deg"], 3),
               "frames_until_failure": ev["frames_until_failure"],

@@ -26,7 +26,7 @@ def test_demo_tracks_a_held_out_walk_as_track_does_and_reports_its_error(tmp_pat
     # The body shape is held out: not one of the database's shapes.
     assert report["shape"] not in {s.name for s in default_shapes()}
     pred, truth = read_poses_csv(out / "poses.csv"), read_poses_csv(out / "truth.csv")
-    assert len(pred) == len(truth) == 16 and pred.status.count("ok") + pred.status.count("reinit") >= 14
+    assert len(pred) == len(truth) == 16 and pred.status.count("ok") + pred.status.count("relabel") + pred.status.count("reinit") >= 14
     # The reported errors are the DESIGN.md metric recomputed from the two files, over every frame
     # (frames 0 and 1 are estimates too: nothing was given).
     jae = np.abs(wrap_deg(pred.angles[:, :10] - truth.angles[:, :10])).mean()
@@ -34,6 +34,10 @@ def test_demo_tracks_a_held_out_walk_as_track_does_and_reports_its_error(tmp_pat
     assert abs(report["joint_angle_error_deg"] - jae) < 1e-3
     assert abs(report["joint_angle_error_left_right_swapped_deg"] - jae_sw) < 1e-3
     assert report["left_right"] == ("as the truth" if jae <= jae_sw else "swapped")
+    assert abs(report["joint_angle_error_up_to_left_right_deg"] - min(jae, jae_sw)) < 1e-3
+    e = np.abs(wrap_deg(pred.angles[:, :10] - truth.angles[:, :10])).mean(axis=1)
+    e_sw = np.abs(wrap_deg(pred.angles[:, :10] - swap_left_right(truth.angles)[:, :10])).mean(axis=1)
+    assert abs(report["frames_exchanged"] - np.mean(e_sw < e - 2.0)) < 1e-3
     assert min(jae, jae_sw) < MAX_ERR_DEG, (jae, jae_sw)
     # The same job as `pftrack track DIR/frames --out DIR` with its defaults.
     run = json.loads((out / "run.json").read_text())
