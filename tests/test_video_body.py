@@ -5,7 +5,7 @@ import pytest
 
 from pftrack.body import save_model
 from pftrack.errors import PftrackError
-from pftrack.video.body import default_body, input_body, load_body
+from pftrack.video.body import default_body, input_body, load_body, reference_height
 from pftrack.video.normalise import silhouette_height
 from pftrack.video.options import TrackOptions
 
@@ -49,3 +49,13 @@ def test_a_body_of_another_scale_is_warned_about(body80):
     said.clear()
     input_body(body80, mask_of_height(84), TrackOptions(), 25.0, said.append)
     assert said == []
+
+
+def test_one_short_silhouette_does_not_set_the_body_height():
+    # Clutter that hides the legs in frame 0 leaves a silhouette half as tall: the height of the
+    # first frames is their median, so one such frame (or an empty one) does not halve the body.
+    head = [mask_of_height(60), mask_of_height(120), np.zeros((240, 80), np.uint8), mask_of_height(118), mask_of_height(121),
+            mask_of_height(122)]
+    assert reference_height(head) == 120.0
+    assert reference_height(mask_of_height(90)) == 90.0
+    assert reference_height([np.zeros((10, 10), np.uint8)]) == 0.0

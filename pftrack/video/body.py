@@ -68,16 +68,32 @@ def load_body(opts: TrackOptions):
     return body
 
 
-def input_body(body, first_mask: np.ndarray, opts: TrackOptions, fps: float, warn: Callable | None = None):
+def input_body(body, masks, opts: TrackOptions, fps: float, warn: Callable | None = None):
     """The body model of an input: ``body`` (checked against the silhouette's height) or the default
-    one at the first silhouette's height."""
-    h0 = silhouette_height(first_mask)
+    one at the silhouette's height.
+
+    ``masks`` is the first mask or the first few (:attr:`pftrack.video.silhouettes.Silhouettes.head`);
+    the height is their median (non-empty masks): one frame whose legs the segmentation lost (clutter
+    of the trousers' colour) would otherwise give a body half the person's size (a cluttered scene,
+    seed 4 of ``pftrack.bench.clutter``: frame 0 half as tall as the others, 15.6 deg).
+    """
+    h0 = reference_height(masks)
     if body is None:
         return default_body(h0, opts.model_kind or "deformable", fps)
     if warn and not 0.75 <= h0 / body.height_px <= 1.33:
-        warn(f"warning: the first frame's silhouette is {h0:g} px tall, the body model "
+        warn(f"warning: the first frames' silhouettes are {h0:g} px tall, the body model "
              f"{body.height_px:g} px: build the body model at the frames' scale")
     return body
+
+
+def reference_height(masks) -> float:
+    """The median silhouette height of a mask or a list of masks, ignoring empty ones (0 if all are)."""
+    if isinstance(masks, np.ndarray) and masks.ndim == 2:
+        masks = [masks]
+    heights = [h for h in (silhouette_height(m) for m in masks) if h > 0]
+    if not heights:
+        return 0.0
+    return float(np.median(heights))
 
 
 def fit_default_width(body, masks: Sequence[np.ndarray], states0: np.ndarray):

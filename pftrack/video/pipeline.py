@@ -62,7 +62,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     kind = input_kind(masks.head, opts.input_kind)
     if warn and (said := unknown_rate_warning(name, kind, fps, fps_source)):
         warn(said)
-    body = input_body(body, masks.head[0], opts, fps, warn)
+    body = input_body(body, masks.head, opts, fps, warn)
     db, db_path = database_at(db, db_path, fps, cache_dir or out_dir / ".cache", warn, progress)
 
     settings = TrackerSettings(**opts.settings)
