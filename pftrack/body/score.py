@@ -2,14 +2,16 @@
 
 ``PoseScorer(frame_mask, model).score(states)`` poses the body model (already
 in the frame's pixel scale) at P states, maps its polygons into the
-likelihood's region of interest and returns the P energies of Eq. (13).
+likelihood's region of interest and returns the P energies of Eq. (13);
+``score(states, level=1)`` does the same on the region down-sampled by 2 (a
+coarse, cheaper energy on the same scale, for early annealing layers).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..likelihood import DEFAULT_HEIGHT, DEFAULT_MARGIN, SilhouetteLikelihood, make_roi
+from ..likelihood import DEFAULT_HEIGHT, DEFAULT_MARGIN, SilhouetteLikelihood, cover_to_mask, roi_coverage
 from .model import BodyModel
 from .skinning import as_states
 
@@ -52,20 +54,37 @@ class PoseScorer:
     def __init__(self, frame_mask, model: BodyModel, canonical_height: float = DEFAULT_HEIGHT,
                  margin: float = DEFAULT_MARGIN):
         self.model = model
-        self.roi, roi_mask = make_roi(frame_mask, canonical_height, margin)
-        self.likelihood = SilhouetteLikelihood(roi_mask, roi=self.roi)
+        self.roi, cover = roi_coverage(frame_mask, canonical_height, margin)
+        # The coverage is kept for level 1: its block means down-sample the observation exactly.
+        self.likelihood = SilhouetteLikelihood(cover_to_mask(cover), roi=self.roi, coverage=cover)
         self.invalid_energy = float(self.likelihood.invalid_energy)
 
     def polygons_roi(self, states) -> np.ndarray:
         """(P, M, K, 2) posed polygons in region-of-interest pixels."""
         return self.roi.to_roi(polygons(self.model, states))
 
-    def score(self, states) -> np.ndarray:
+    def score(self, states, level: int = 0) -> np.ndarray:
         """Energies (P,) of (P, 16) states (a single (16,) state gives shape (1,)).
 
-        States with a non-finite value, or whose model lies wholly outside the
-        region (or beyond the likelihood's coordinate limit), get
-        ``invalid_energy``; nothing raises for a bad state.
+        Parameters
+        ----------
+        states : (P, 16) or (16,) array_like
+        level : {0, 1}
+            0: Eq. (13) on the region of interest. 1: Eq. (13) on the region
+            down-sampled by 2 (observation down-sampled, polygons halved, exact
+            DTs on the half grid; a quarter of the pixels), **multiplied by 4**
+            so that it is on the same scale as level 0 (distances counted in
+            level-0 pixels). The half-resolution observation and its DT are
+            built on the first level-1 call and kept. See
+            :meth:`pftrack.likelihood.SilhouetteLikelihood.score`.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P,) energies. States with a non-finite value, or whose model lies
+            wholly outside the region (or beyond the likelihood's coordinate
+            limit), get ``invalid_energy`` (the same at both levels); nothing
+            raises for a bad state.
         """
         s = as_states(states)
         out = np.full(len(s), self.invalid_energy)
@@ -74,9 +93,9 @@ class PoseScorer:
             polys = self.polygons_roi(s[ok])
             # Angles like 1e300 make sin/cos lose all meaning but stay finite; the
             # kernel's own checks (non-finite, beyond COORD_LIMIT, nothing in the region) cover the rest.
-            out[ok] = self.likelihood.score(polys)
+            out[ok] = self.likelihood.score(polys, level)
         return out
 
-    def score_one(self, state) -> float:
+    def score_one(self, state, level: int = 0) -> float:
         """Energy of one (16,) state."""
-        return float(self.score(np.asarray(state, float)[None])[0])
+        return float(self.score(np.asarray(state, float)[None], level)[0])

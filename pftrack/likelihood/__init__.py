@@ -12,13 +12,15 @@ from pathlib import Path as _Path
 from .._numba_cache import invalidate_if_changed as _invalidate
 
 # _energy's kernel calls _raster's and _edt's: a change in either must drop the cache.
-_invalidate(_Path(__file__).parent, ["_raster.py", "_edt.py", "_energy.py"])
+_invalidate(_Path(__file__).parent, ["_raster.py", "_edt.py", "_energy.py", "_resample.py"])
 
-from .api import (COORD_LIMIT, SilhouetteLikelihood, distance_transform,  # noqa: E402
-                  invalid_energy, rasterize)
-from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, Roi, canonical_scale, make_roi  # noqa: E402
+from .api import (COORD_LIMIT, LEVELS, SilhouetteLikelihood, coarse_mask,  # noqa: E402
+                  distance_transform, invalid_energy, rasterize)
+from .roi import (DEFAULT_HEIGHT, DEFAULT_MARGIN, Roi, canonical_scale, cover_to_mask,  # noqa: E402
+                  make_roi, roi_coverage)
 
 __all__ = [
-    "COORD_LIMIT", "DEFAULT_HEIGHT", "DEFAULT_MARGIN", "Roi", "SilhouetteLikelihood",
-    "canonical_scale", "distance_transform", "invalid_energy", "make_roi", "rasterize",
+    "COORD_LIMIT", "DEFAULT_HEIGHT", "DEFAULT_MARGIN", "LEVELS", "Roi", "SilhouetteLikelihood",
+    "canonical_scale", "coarse_mask", "cover_to_mask", "distance_transform", "invalid_energy", "make_roi",
+    "rasterize", "roi_coverage",
 ]

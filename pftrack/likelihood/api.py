@@ -10,6 +10,7 @@ from ._edt import BIG as _BIG
 from ._edt import _edt_kernel
 from ._energy import _score_kernel
 from ._raster import _rasterize_union
+from .roi import cover_to_mask
 
 #: Vertices farther than this (pixels, per axis, from the ROI origin) make a
 #: pose invalid; it keeps every float->int conversion of the rasteriser safe.
@@ -86,6 +87,13 @@ class _Scratch:
         self.mark = np.zeros((n, wp), np.int64)
         self.hk = np.zeros((n, wp), np.int64)
         self.pg = np.full((n, wp), _BIG, np.int64)  # kept all-BIG between rows by the kernels
+        self.tp = np.zeros((n, 1, 1, 2), np.float64)  # mapped vertices (coarse level), sized by ``polys``
+
+    def vertex_buffer(self, m: int, k: int) -> np.ndarray:
+        """(n, m, k, 2) scratch for mapped vertices; reallocated only when the polygon layout changes."""
+        if self.tp.shape[1:3] != (m, k):
+            self.tp = np.zeros((self.tp.shape[0], m, k, 2), np.float64)
+        return self.tp
 
 
 def rasterize(polys, shape) -> np.ndarray:
@@ -143,11 +151,51 @@ def distance_transform(mask) -> np.ndarray:
     return out
 
 
+#: Levels of :meth:`SilhouetteLikelihood.score`: 0 the region itself, 1 the region down-sampled by 2.
+LEVELS = (0, 1)
+
+
+def coarse_mask(observed_mask, coverage=None) -> np.ndarray:
+    """The observed region silhouette down-sampled by 2 (the grid of level 1).
+
+    Parameters
+    ----------
+    observed_mask : (H, W) array_like
+        Region silhouette (nonzero = foreground).
+    coverage : (H, W) array_like, optional
+        The fraction of each region pixel's footprint covered by the frame
+        silhouette (what :func:`pftrack.likelihood.roi.roi_coverage` returns;
+        ``observed_mask`` is its threshold at 1/2). Without it the mask's 0/1
+        values stand in for it.
+
+    Returns
+    -------
+    numpy.ndarray
+        (ceil(H/2), ceil(W/2)) uint8. Coarse pixel (i, j) is the block of region
+        pixels ``2i..2i+1`` x ``2j..2j+1`` (a row or column past an odd edge is
+        empty) and is set when the block's mean coverage is >= 1/2. With the
+        frame coverage this is exactly the rule of ``make_roi`` at half the scale:
+        the four footprints tile the coarse pixel's footprint, so their mean is
+        its covered fraction.
+    """
+    m = _as_mask(observed_mask, "observed_mask")
+    c = m.astype(np.float64) if coverage is None else np.asarray(coverage, np.float64)
+    if c.shape != m.shape:
+        raise ValueError(f"coverage must have the mask's shape {m.shape}, got {c.shape}")
+    h, w = m.shape
+    pad = np.zeros((h + h % 2, w + w % 2))
+    pad[:h, :w] = c
+    block = pad[0::2, 0::2] + pad[1::2, 0::2] + pad[0::2, 1::2] + pad[1::2, 1::2]
+    # Same slack as make_roi's threshold (an exact half must not fall below by rounding).
+    return (block * 0.25 >= 0.5 - 1e-9).astype(np.uint8)
+
+
 class SilhouetteLikelihood:
     """E_lik of the paper's Eq. (13) against one observed silhouette.
 
     ``E = mean over the region of (C_M - C_I)**2`` with ``C_I`` the distance
     transform of the observed mask and ``C_M`` that of the rasterised model.
+    ``score(polys, level=1)`` gives the same on the region down-sampled by 2.
 
     Parameters
     ----------
@@ -157,6 +205,9 @@ class SilhouetteLikelihood:
     roi : pftrack.likelihood.roi.Roi, optional
         The frame-to-region map the mask came from, kept for callers that
         build polygons in frame coordinates (``roi.to_roi``).
+    coverage : (H, W) array_like, optional
+        Covered fraction of each region pixel (:func:`pftrack.likelihood.roi.roi_coverage`);
+        used only to down-sample the observation for level 1 (:func:`coarse_mask`).
 
     Raises
     ------
@@ -164,7 +215,7 @@ class SilhouetteLikelihood:
         The observed mask has no foreground pixel.
     """
 
-    def __init__(self, observed_mask, roi=None):
+    def __init__(self, observed_mask, roi=None, coverage=None):
         m = _as_mask(observed_mask, "observed_mask")
         if not m.any():
             raise PftrackError("the observed silhouette is empty: there is nothing to match a body model to "
@@ -177,49 +228,92 @@ class SilhouetteLikelihood:
         h, w = self.shape
         self._sqrt_tab = np.sqrt(np.arange((h - 1) ** 2 + (w - 1) ** 2 + 1, dtype=np.float64))
         self._scratch: _Scratch | None = None
+        self._coverage = coverage
+        self._coarse: SilhouetteLikelihood | None = None
 
     @classmethod
     def from_frame_mask(cls, mask, canonical_height=None, margin=None):
         """Build from a full-frame mask: crop and scale it with ``make_roi`` first."""
-        from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, make_roi
+        from .roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, roi_coverage
 
-        roi, roi_mask = make_roi(mask, DEFAULT_HEIGHT if canonical_height is None else canonical_height,
-                                 DEFAULT_MARGIN if margin is None else margin)
-        return cls(roi_mask, roi=roi)
+        roi, cover = roi_coverage(mask, DEFAULT_HEIGHT if canonical_height is None else canonical_height,
+                                  DEFAULT_MARGIN if margin is None else margin)
+        return cls(cover_to_mask(cover), roi=roi, coverage=cover)
 
-    def _buffers(self, k: int) -> _Scratch:
+    @property
+    def coarse(self) -> "SilhouetteLikelihood":
+        """The likelihood on the region down-sampled by 2 (level 1), built on first use.
+
+        Its ``observed`` is :func:`coarse_mask` of this one's, its
+        ``observed_dt`` the exact DT of that, on the half grid.
+
+        Raises
+        ------
+        pftrack.errors.PftrackError
+            The silhouette is too thin to leave any pixel at half resolution.
+        """
+        if self._coarse is None:
+            cm = coarse_mask(self.observed, self._coverage)
+            if not cm.any():
+                raise PftrackError("the observed silhouette vanishes at half resolution (level 1): it is too "
+                                   "small or thin; score it at level 0")
+            self._coarse = SilhouetteLikelihood(cm)
+        return self._coarse
+
+    def _buffers(self, m: int, k: int) -> _Scratch:
         # Sized for the most threads numba may ever run, so set_num_threads
         # between calls never outgrows them; rebuilt only when K grows.
         n = numba.config.NUMBA_NUM_THREADS
         if self._scratch is None or self._scratch.k < k or self._scratch.mask.shape[0] < n:
             self._scratch = _Scratch(n, self.shape, k)
+        self._scratch.vertex_buffer(m, k)
         return self._scratch
 
-    def score(self, polys) -> np.ndarray:
+    def _run(self, a: np.ndarray, sc: float, off: float, escale: float, invalid: float) -> np.ndarray:
+        out = np.empty(a.shape[0], np.float64)
+        if a.shape[0] == 0:
+            return out
+        s = self._buffers(a.shape[1], a.shape[2])
+        _score_kernel(a, sc, off, escale, self.observed_dt, self._sqrt_tab, COORD_LIMIT, invalid, s.mask, s.g,
+                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.mark, s.hk, s.pg, s.tp, out)
+        return out
+
+    def score(self, polys, level: int = 0) -> np.ndarray:
         """Energies of P posed body models.
 
         Parameters
         ----------
         polys : (P, M, K, 2) array_like
-            Per particle, M closed polygons of K vertices in region pixels.
+            Per particle, M closed polygons of K vertices in region pixels
+            (level-0 pixels at every level).
+        level : {0, 1}
+            0: Eq. (13) on the region. 1: Eq. (13) on the region down-sampled by
+            2 (a quarter of the pixels, about a third of the time): the vertices
+            are mapped to the half grid by ``u' = u / 2 - 1/4`` (pixel centres at
+            integers on both grids), the observation is :func:`coarse_mask`, both
+            DTs are exact on that grid, and the mean squared difference is
+            **multiplied by 4**, i.e. distances are counted in region (level-0)
+            pixels, so the energies of both levels are on the same scale
+            (``E_1 ~ E_0``; a given ``beta`` means about the same at both).
 
         Returns
         -------
         numpy.ndarray
             (P,) float64 energies >= 0. Poses with a non-finite vertex, a
-            vertex beyond ``COORD_LIMIT``, or no pixel inside the region get
-            ``self.invalid_energy``, which exceeds every valid energy.
+            vertex beyond ``COORD_LIMIT``, or no pixel inside the grid get
+            ``self.invalid_energy`` (the same value at both levels), which
+            exceeds every valid energy of either level. At level 1 a model
+            smaller than about two pixels can set no half-grid pixel and so be
+            invalid there while valid at level 0.
         """
         a = _as_polys(polys, 4)
-        out = np.empty(a.shape[0], np.float64)
-        if a.shape[0] == 0:
-            return out
-        s = self._buffers(a.shape[2])
-        _score_kernel(a, self.observed_dt, self._sqrt_tab, COORD_LIMIT, self.invalid_energy, s.mask, s.g,
-                      s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.mark,
-                      s.hk, s.pg, out)
-        return out
+        if level == 0:
+            return self._run(a, 1.0, 0.0, 1.0, self.invalid_energy)
+        if level == 1:
+            # Valid coarse energies are <= 4 ((H'-1)^2 + (W'-1)^2) <= (H-1)^2 + (W-1)^2 with H' = ceil(H/2).
+            return self.coarse._run(a, 0.5, -0.25, 4.0, self.invalid_energy)
+        raise ValueError(f"level must be one of {LEVELS}, got {level!r}")
 
-    def score_one(self, polys) -> float:
+    def score_one(self, polys, level: int = 0) -> float:
         """Energy of one posed body model (M, K, 2)."""
-        return float(self.score(np.asarray(polys)[None])[0])
+        return float(self.score(np.asarray(polys)[None], level)[0])

@@ -73,3 +73,27 @@ def reference_energy(observed_mask, polys_one, raster: str = "opencv") -> float:
     ci = reference_distance_transform(obs)
     cm = reference_distance_transform(model)
     return float(np.mean((cm - ci) ** 2))
+
+
+def _dense_overlap(edges: np.ndarray, n_src: int) -> np.ndarray:
+    """(n, n_src) lengths of overlap of intervals [edges[i], edges[i+1]) with source pixels [c - 0.5, c + 0.5)."""
+    c = np.arange(n_src)[None, :]
+    hi = np.minimum(edges[1:, None], c + 0.5)
+    lo = np.maximum(edges[:-1, None], c - 0.5)
+    return np.clip(hi - lo, 0.0, None)
+
+
+def reference_area_cover(frame_mask, top: float, left: float, step: float, shape) -> np.ndarray:
+    """Covered fraction of each cell of a grid laid on a frame, by dense overlap matrices.
+
+    Cell (i, j) spans frame rows ``[top + i step, top + (i+1) step)`` and columns
+    ``[left + j step, left + (j+1) step)`` (frame pixel r spans ``[r - 0.5, r + 0.5)``);
+    the result is ``A_y @ mask @ A_x.T / step**2``, the former NumPy form of
+    ``make_roi``'s resampling (``step = 1 / scale``; ``step = 2 / scale`` gives the
+    half-resolution grid of the coarse likelihood level directly from the frame).
+    """
+    m = (np.asarray(frame_mask) != 0).astype(np.float64)
+    h, w = shape
+    ey = top + np.arange(h + 1) * step
+    ex = left + np.arange(w + 1) * step
+    return (_dense_overlap(ey, m.shape[0]) @ m @ _dense_overlap(ex, m.shape[1]).T) / (step * step)

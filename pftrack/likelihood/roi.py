@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PftrackError
+from ._resample import _area_cover, _bbox_kernel
 
 DEFAULT_HEIGHT = 100
 DEFAULT_MARGIN = 0.10
@@ -64,19 +65,25 @@ class Roi:
 
 
 def _bbox(mask: np.ndarray) -> tuple[int, int, int, int]:
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
+    """Bounding box (r0, r1, c0, c1) of a (H, W) uint8 0/1 mask."""
+    r0, r1, c0, c1 = _bbox_kernel(mask)
+    if r0 > r1:
         raise PftrackError("the silhouette mask is empty: no foreground pixel to build a region of interest "
                            "around (check the segmentation of this frame)")
-    cols = np.flatnonzero(mask.any(axis=0))
-    return int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1])
+    return int(r0), int(r1), int(c0), int(c1)
 
 
 def _checked_mask(mask) -> np.ndarray:
+    """The mask as a C-contiguous (H, W) uint8 0/1 array (no copy for a contiguous bool or 0/1 uint8 one)."""
     m = np.asarray(mask)
     if m.ndim != 2:
         raise PftrackError(f"a silhouette mask must be a 2-D array, got shape {m.shape}")
-    return m != 0
+    if m.dtype == np.bool_ and m.flags.c_contiguous:
+        return m.view(np.uint8)
+    if m.dtype == np.uint8 and m.flags.c_contiguous:
+        # Rendered and segmented masks are 0/1 (or 0/255): the kernels only test != 0.
+        return m
+    return np.ascontiguousarray(m != 0).view(np.uint8)
 
 
 def canonical_scale(mask, height_px: float = DEFAULT_HEIGHT) -> float:
@@ -89,12 +96,65 @@ def canonical_scale(mask, height_px: float = DEFAULT_HEIGHT) -> float:
     return float(height_px) / (r1 - r0 + 1)
 
 
-def _overlap(edges: np.ndarray, n_src: int) -> np.ndarray:
-    """(n, n_src) lengths of overlap of target intervals [edges[i], edges[i+1]) with source pixels."""
-    c = np.arange(n_src)[None, :]
-    hi = np.minimum(edges[1:, None], c + 0.5)
-    lo = np.maximum(edges[:-1, None], c - 0.5)
-    return np.clip(hi - lo, 0.0, None)
+def _check_params(canonical_height, margin) -> None:
+    if not (canonical_height >= 4 and math.isfinite(canonical_height)):
+        raise PftrackError(f"canonical height must be at least 4 px, got {canonical_height}")
+    if not (0 <= margin <= 2):
+        raise PftrackError(f"margin must be a fraction of the height in [0, 2], got {margin}")
+
+
+def roi_coverage(mask, canonical_height: float = DEFAULT_HEIGHT,
+                 margin: float = DEFAULT_MARGIN) -> tuple[Roi, np.ndarray]:
+    """The region of :func:`make_roi` and the covered fraction of each region pixel.
+
+    Parameters and errors as :func:`make_roi`.
+
+    Returns
+    -------
+    roi : Roi
+    coverage : (h, w) numpy.ndarray of float64
+        Fraction in [0, 1] of each region pixel's footprint (a square of
+        ``1 / scale`` frame pixels) covered by foreground; ``make_roi``'s mask
+        is ``cover_to_mask(coverage)``. The down-sampled observation of the
+        coarse likelihood level is the block mean of this
+        (:func:`pftrack.likelihood.api.coarse_mask`).
+    """
+    _check_params(canonical_height, margin)
+    m = _checked_mask(mask)
+    r0, r1, c0, c1 = _bbox(m)
+    s = float(canonical_height) / (r1 - r0 + 1)
+    pad = int(round(margin * canonical_height))
+    h = int(round(canonical_height)) + 2 * pad
+    bw = (c1 - c0 + 1) * s
+    w = int(math.ceil(bw - 1e-9)) + 2 * pad
+    # Region pixel j spans frame [left + j / s, left + (j + 1) / s); the box is
+    # centred horizontally in the region and starts ``pad`` pixels from the top.
+    top = (r0 - 0.5) - pad / s
+    left = (c0 - 0.5) - (w - bw) / 2.0 / s
+    roi = Roi(offset=(left + 0.5 / s, top + 0.5 / s), scale=s, shape=(h, w))
+
+    # Only the frame pixels the region can touch take part.
+    fy0 = max(int(math.floor(top)), 0)
+    fy1 = min(int(math.ceil(top + h / s)) + 1, m.shape[0])
+    fx0 = max(int(math.floor(left)), 0)
+    fx1 = min(int(math.ceil(left + w / s)) + 1, m.shape[1])
+    crop = m[fy0:fy1, fx0:fx1]
+    ey = (top - fy0) + np.arange(h + 1) / s
+    ex = (left - fx0) + np.arange(w + 1) / s
+    # Frame pixel c of the crop spans [c - 0.5, c + 0.5) in crop coordinates; the
+    # kernel computes (A_y @ crop @ A_x.T) * s^2 with A the overlap lengths, skipping zeros.
+    cover = np.empty((h, w), np.float64)
+    _area_cover(crop, ey, ex, s * s, np.empty((h, crop.shape[1]), np.float64), cover)
+    return roi, cover
+
+
+def cover_to_mask(coverage) -> np.ndarray:
+    """Region mask from covered fractions: set where at least half is covered (uint8 0/1).
+
+    The ``1e-9`` slack keeps an exact half (e.g. two of four pixels at scale 1/2)
+    from falling below the threshold by rounding.
+    """
+    return (np.asarray(coverage) >= 0.5 - 1e-9).astype(np.uint8)
 
 
 def make_roi(mask, canonical_height: float = DEFAULT_HEIGHT,
@@ -128,31 +188,5 @@ def make_roi(mask, canonical_height: float = DEFAULT_HEIGHT,
     pftrack.errors.PftrackError
         The mask is empty or not 2-D, or an argument is out of range.
     """
-    if not (canonical_height >= 4 and math.isfinite(canonical_height)):
-        raise PftrackError(f"canonical height must be at least 4 px, got {canonical_height}")
-    if not (0 <= margin <= 2):
-        raise PftrackError(f"margin must be a fraction of the height in [0, 2], got {margin}")
-    m = _checked_mask(mask)
-    r0, r1, c0, c1 = _bbox(m)
-    s = float(canonical_height) / (r1 - r0 + 1)
-    pad = int(round(margin * canonical_height))
-    h = int(round(canonical_height)) + 2 * pad
-    bw = (c1 - c0 + 1) * s
-    w = int(math.ceil(bw - 1e-9)) + 2 * pad
-    # Region pixel j spans frame [left + j / s, left + (j + 1) / s); the box is
-    # centred horizontally in the region and starts ``pad`` pixels from the top.
-    top = (r0 - 0.5) - pad / s
-    left = (c0 - 0.5) - (w - bw) / 2.0 / s
-    roi = Roi(offset=(left + 0.5 / s, top + 0.5 / s), scale=s, shape=(h, w))
-
-    # Only the frame pixels the region can touch take part in the products.
-    fy0 = max(int(math.floor(top)), 0)
-    fy1 = min(int(math.ceil(top + h / s)) + 1, m.shape[0])
-    fx0 = max(int(math.floor(left)), 0)
-    fx1 = min(int(math.ceil(left + w / s)) + 1, m.shape[1])
-    crop = m[fy0:fy1, fx0:fx1].astype(np.float64)
-    ey = (top - fy0) + np.arange(h + 1) / s
-    ex = (left - fx0) + np.arange(w + 1) / s
-    # Frame pixel c of the crop spans [c - 0.5, c + 0.5) in crop coordinates.
-    cover = (_overlap(ey, crop.shape[0]) @ crop @ _overlap(ex, crop.shape[1]).T) * (s * s)
-    return roi, (cover >= 0.5 - 1e-9).astype(np.uint8)
+    roi, cover = roi_coverage(mask, canonical_height, margin)
+    return roi, cover_to_mask(cover)
