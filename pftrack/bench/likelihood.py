@@ -240,14 +240,125 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
     return result
 
 
+def _rank_agreement(fine: np.ndarray, coarse: np.ndarray) -> tuple[float, float]:
+    """Spearman's rho of two energy vectors and the fraction of fine's best 10 % inside coarse's best 20 %."""
+    from scipy import stats
+
+    n = len(fine)
+    top_f = np.argsort(fine, kind="stable")[:max(1, n // 10)]
+    top_c = np.argsort(coarse, kind="stable")[:max(1, n // 5)]
+    return float(stats.spearmanr(fine, coarse)[0]), float(np.isin(top_f, top_c).mean())
+
+
+def run_coarse_benchmark(frames: int = 12, particles: int = 600, repeats: int = 5, seed: int = 0,
+                         spreads=(2.0, 5.0, 10.0), verbose: bool = True) -> dict:
+    """How well level 1 (half resolution) ranks particle clouds against level 0, and how much faster it is.
+
+    A held-out gait-model walk (``frames`` frames at 30 fps, the held-out body
+    shape, 200 px tall) is rendered with its true states and its body model
+    (built from frame 0, as the tracker's). Around every true state, clouds of
+    ``particles`` states: every angle perturbed by N(0, s) degrees and the root
+    by N(0, s / 2.5) px, for each s in ``spreads`` (from the last annealing
+    layers, 2 deg, to the first, 10 deg). Each cloud is scored at both levels by
+    ``PoseScorer`` and compared: Spearman's rho and the fraction of level 0's
+    best 10 % of particles that are in level 1's best 20 %. Speed: the two
+    levels timed interleaved on the same clouds (all threads), as particles per
+    second through ``PoseScorer.score`` (posing included) and through the kernel
+    alone (``SilhouetteLikelihood.score`` on posed polygons).
+
+    Returns
+    -------
+    dict
+        ``per_spread``: spread -> medians (over frames) of ``spearman``,
+        ``top10_in_top20``, ``energy_ratio`` (level 1 / level 0, median per
+        cloud), their minima ``spearman_min``, ``top10_in_top20_min``; ``speed``:
+        rates ``fine``, ``coarse`` (PoseScorer) and ``fine_kernel``,
+        ``coarse_kernel``, with the ratios ``coarse_over_fine`` and
+        ``coarse_over_fine_kernel``; the settings.
+    """
+    from ..body.score import PoseScorer
+    from ..evaluation.sequences import render_validation_sequence
+    from ..gait.model import load_default_gait_model
+    from ..gait.sample import sample_walk
+    from ..render.shapes import holdout_shape
+
+    fps = 30.0
+    walk = sample_walk(load_default_gait_model(), frames, fps, np.random.default_rng([seed, 7]))
+    seq = render_validation_sequence(walk, holdout_shape(), fps, height_px=200)
+    body = seq.bodies["deformable"]
+    rng = np.random.default_rng(seed)
+    per = {s: {"spearman": [], "top10_in_top20": [], "energy_ratio": []} for s in spreads}
+    scorers, clouds = [], []
+    for t in range(frames):
+        sc = PoseScorer(seq.masks[t], body)
+        for s in spreads:
+            noise = rng.normal(0.0, 1.0, (particles, 16)) * np.r_[np.full(14, s), s / 2.5, s / 2.5]
+            st = seq.truth[t] + noise
+            fine, coarse = sc.score(st), sc.score(st, level=1)
+            rho, keep = _rank_agreement(fine, coarse)
+            per[s]["spearman"].append(rho)
+            per[s]["top10_in_top20"].append(keep)
+            per[s]["energy_ratio"].append(float(np.median(coarse / fine)))
+            scorers.append(sc)
+            clouds.append(st)
+    polys = [sc.polygons_roi(st) for sc, st in zip(scorers, clouds)]
+    n_total = sum(len(c) for c in clouds)
+
+    def timed(fn):
+        t0 = time.perf_counter()
+        fn()
+        return n_total / (time.perf_counter() - t0)
+
+    runs = {"fine": [], "coarse": [], "fine_kernel": [], "coarse_kernel": []}
+    for _ in range(repeats):
+        for level, key in ((0, "fine"), (1, "coarse")):
+            runs[key].append(timed(lambda: [sc.score(st, level) for sc, st in zip(scorers, clouds)]))
+            runs[key + "_kernel"].append(timed(lambda: [sc.likelihood.score(p, level)
+                                                        for sc, p in zip(scorers, polys)]))
+    rates = {k: statistics.median(v) for k, v in runs.items()}
+    result = {
+        "frames": frames, "particles": particles, "repeats": repeats, "spreads_deg": list(spreads),
+        "region": list(scorers[0].likelihood.shape), "coarse_region": list(scorers[0].likelihood.coarse.shape),
+        "per_spread": {str(s): {**{k: float(np.median(v)) for k, v in d.items()},
+                                "spearman_min": float(np.min(d["spearman"])),
+                                "top10_in_top20_min": float(np.min(d["top10_in_top20"]))}
+                       for s, d in per.items()},
+        "speed": {**rates, "coarse_over_fine": rates["coarse"] / rates["fine"],
+                  "coarse_over_fine_kernel": rates["coarse_kernel"] / rates["fine_kernel"], "runs": runs},
+    }
+    if verbose:
+        print(f"coarse likelihood level: {frames} frames of a held-out gait-model walk, region "
+              f"{result['region'][0]} x {result['region'][1]} -> {result['coarse_region'][0]} x "
+              f"{result['coarse_region'][1]}, {particles} particles per cloud")
+        print("  spread (deg)  Spearman median (min)  top-10% kept in top-20% median (min)  E1/E0")
+        for s in spreads:
+            d = result["per_spread"][str(s)]
+            print(f"  {s:12.1f}  {d['spearman']:8.3f} ({d['spearman_min']:.3f})        "
+                  f"{d['top10_in_top20']:8.3f} ({d['top10_in_top20_min']:.3f})               "
+                  f"{d['energy_ratio']:.3f}")
+        sp = result["speed"]
+        print(f"  speed, median of {repeats} interleaved: PoseScorer level 0 {sp['fine']:.0f}/s, level 1 "
+              f"{sp['coarse']:.0f}/s (x{sp['coarse_over_fine']:.2f}); kernel alone level 0 "
+              f"{sp['fine_kernel']:.0f}/s, level 1 {sp['coarse_kernel']:.0f}/s (x{sp['coarse_over_fine_kernel']:.2f})")
+    return result
+
+
 def main(argv=None) -> dict:
-    """``pftrack bench likelihood [--particles N] [--repeats R] [--json]``."""
+    """``pftrack bench likelihood [--particles N] [--repeats R] [--coarse] [--json]``."""
     ap = argparse.ArgumentParser(prog="pftrack bench likelihood", description=__doc__.splitlines()[0])
-    ap.add_argument("--particles", type=int, default=2000)
+    ap.add_argument("--particles", type=int, default=None,
+                    help="particles per timed run (default 2000), or per cloud with --coarse (default 600)")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--coarse", action="store_true",
+                    help="rank agreement and speed of the half-resolution level against the full one "
+                         "(run_coarse_benchmark)")
+    ap.add_argument("--frames", type=int, default=12, help="frames of the rendered walk (--coarse)")
     ap.add_argument("--json", action="store_true", help="print the result as JSON instead of a report")
     args = ap.parse_args(argv)
-    res = run_likelihood_benchmark(args.particles, args.repeats, verbose=not args.json)
+    if args.coarse:
+        res = run_coarse_benchmark(args.frames, args.particles or 600, args.repeats, verbose=not args.json)
+    else:
+        res = run_likelihood_benchmark(args.particles or 2000, args.repeats, verbose=not args.json)
     if args.json:
         print(json.dumps(res, indent=2))
     return res
