@@ -1,6 +1,14 @@
-"""numba kernel: chunk distances from per-frame distance rows.
+"""numba kernels of the local region retrieval: per-frame distances to every row, chunk sums.
 
-Reference: :meth:`pftrack.local.retrieval.RetrievalIndex.chunk_distances_numpy`.
+References (NumPy, compared with these in ``tests/test_local_models.py``):
+:meth:`pftrack.local.retrieval.RetrievalIndex.chunk_distances_numpy`,
+``pose_frame_distance_numpy`` and ``feature_frame_distance2_numpy``.
+
+The tracker's per-frame kernels (:func:`feature_distance_blocked`,
+:func:`distinct_chunk_distances`) run on one thread: each is a single pass over a
+few megabytes, memory-bound at ~2 ms, and on this shared 2-core machine a
+``prange`` barrier waits for whichever thread another job has descheduled
+(measured 2-3x slower than one thread under load; docs/performance.md).
 """
 
 from __future__ import annotations
@@ -64,24 +72,6 @@ def chunk_distances(pose_ring: np.ndarray, pose_slots: np.ndarray, feat_ring: np
 
 
 @numba.njit(parallel=True, cache=True)
-def _pose_distance_kernel(cos_db, sin_db, cq, sq, out):
-    n, m = cos_db.shape
-    for i in numba.prange(n):
-        acc = 0.0
-        for a in range(m):
-            c = cos_db[i, a] * cq[a] + sin_db[i, a] * sq[a]
-            acc += np.sqrt(max(2.0 - 2.0 * c, 0.0))
-        out[i] = acc / m
-
-
-def pose_frame_distance(cos_db: np.ndarray, sin_db: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
-    """Eq. (6) between one pose and every database row, given the rows' cos and sin: (N,)."""
-    out = np.empty(cos_db.shape[0])
-    _pose_distance_kernel(cos_db, sin_db, np.cos(angles_rad), np.sin(angles_rad), out)
-    return out
-
-
-@numba.njit(parallel=True, cache=True)
 def _feature_distance_kernel(features, feat_sq, f, f_sq, out):
     # Squared distance by the expanded dot product, like the NumPy reference;
     # in numba (not BLAS) so the retrieval's kernels share one thread pool
@@ -100,3 +90,138 @@ def feature_frame_distance2(features: np.ndarray, feat_sq: np.ndarray, feature: 
     out = np.empty(features.shape[0])
     _feature_distance_kernel(features, feat_sq, f.astype(features.dtype), float(f @ f), out)
     return out
+
+
+FEATURE_BLOCK = 64  # rows per block of the transposed feature layout (one SIMD-friendly inner loop)
+
+
+def block_features(features: np.ndarray, block: int = FEATURE_BLOCK) -> np.ndarray:
+    """(N, d) features as (ceil(N / block), d, block) blocks, rows last, zero-padded.
+
+    With the rows innermost, the distance kernel's inner loop runs over ``block``
+    independent sums with unit stride (it vectorises) while each row's own sum
+    keeps the order of a row-by-row dot product, so the result is bit-identical.
+    """
+    n, d = features.shape
+    nb = (n + block - 1) // block
+    padded = np.zeros((nb * block, d), dtype=features.dtype)
+    padded[:n] = features
+    return np.ascontiguousarray(padded.reshape(nb, block, d).transpose(0, 2, 1))
+
+
+@numba.njit(cache=True)
+def _feature_distance_blocked_kernel(blocks, feat_sq, f, f_sq, out):
+    nb, d, bs = blocks.shape
+    n = out.shape[0]
+    acc = np.empty(bs)
+    for b in range(nb):
+        acc[:] = 0.0
+        blk = blocks[b]
+        for a in range(d):
+            fa = f[a]
+            row = blk[a]
+            for r in range(bs):
+                # float32 product accumulated in float64, as in _feature_distance_kernel.
+                acc[r] += row[r] * fa
+        lo = b * bs
+        for r in range(min(bs, n - lo)):
+            out[lo + r] = max(feat_sq[lo + r] - 2.0 * acc[r] + f_sq, 0.0)
+
+
+def feature_distance_blocked(blocks: np.ndarray, feat_sq: np.ndarray, feature: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distance of one feature to every row, from :func:`block_features` blocks: (N,).
+
+    Bit-identical to :func:`feature_frame_distance2` on the unblocked rows.
+    """
+    if blocks.ndim != 3 or not blocks.flags.c_contiguous:
+        raise ValueError("blocks must be a C-contiguous (n_blocks, d, block) array from block_features")
+    n = len(feat_sq)
+    if blocks.shape[0] * blocks.shape[2] < n:
+        raise ValueError(f"blocks hold {blocks.shape[0] * blocks.shape[2]} rows, feat_sq {n}")
+    f = np.ascontiguousarray(feature, dtype=np.float64)
+    if f.shape != (blocks.shape[1],):
+        raise ValueError(f"feature must have {blocks.shape[1]} values, got shape {f.shape}")
+    out = np.empty(n)
+    _feature_distance_blocked_kernel(blocks, np.ascontiguousarray(feat_sq, np.float64),
+                                     f.astype(blocks.dtype), float(f @ f), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _pose_distance_serial_kernel(cos_db, sin_db, cq, sq, out):
+    # One thread: a few thousand distinct poses (see the module docstring).
+    n, m = cos_db.shape
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            c = cos_db[i, a] * cq[a] + sin_db[i, a] * sq[a]
+            acc += np.sqrt(max(2.0 - 2.0 * c, 0.0))
+        out[i] = acc / m
+
+
+def distinct_pose_distance(cos_u: np.ndarray, sin_u: np.ndarray, angles_rad: np.ndarray) -> np.ndarray:
+    """Eq. (6) between one pose and each distinct database pose (rows of ``cos_u``, ``sin_u``): (U,)."""
+    out = np.empty(cos_u.shape[0])
+    _pose_distance_serial_kernel(cos_u, sin_u, np.cos(angles_rad), np.sin(angles_rad), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _distinct_chunk_kernel(pose_ring, pose_slots, chunk_poses, chunk_of_row, feat_ring, feat_slots,
+                           seq_start, dx_chunk, out_dx, out_ds):
+    # Pose part over the distinct chunks (rows whose chunk has the same distinct
+    # poses lag by lag share d_x), then gathered; feature part over every row.
+    # Per row, both sums add the same values in the same order as _chunk_kernel.
+    m = feat_slots.shape[0]
+    mp = pose_slots.shape[0]
+    n = seq_start.shape[0]
+    for c in range(chunk_poses.shape[0]):
+        acc = 0.0
+        for j in range(mp):
+            acc += pose_ring[pose_slots[mp - 1 - j], chunk_poses[c, j]]
+        dx_chunk[c] = acc / mp if mp > 0 else acc
+    for i in range(n):
+        out_dx[i] = dx_chunk[chunk_of_row[i]]
+        out_ds[i] = 0.0
+    for j in range(m):
+        row = feat_ring[feat_slots[m - 1 - j]]
+        for i in range(n):
+            out_ds[i] += row[max(i - j, seq_start[i])]
+    for i in range(n):
+        out_ds[i] = np.sqrt(out_ds[i])
+
+
+def distinct_chunk_distances(pose_ring: np.ndarray, pose_slots: np.ndarray, chunk_poses: np.ndarray,
+                             chunk_of_row: np.ndarray, feat_ring: np.ndarray, feat_slots: np.ndarray,
+                             seq_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d_x, d_s) of every row, the pose distances given per distinct pose.
+
+    Parameters
+    ----------
+    pose_ring : (R, U) float64, per-frame pose distances (Eq. 6) to the U distinct poses
+    pose_slots : (mp,) int64, rows of ``pose_ring`` for the chunk's last mp frames, oldest first
+    chunk_poses : (C, k) int64, distinct pose at lag j (0 = the row itself) of each distinct chunk
+    chunk_of_row : (N,) int64, distinct chunk of each row
+    feat_ring : (R, N) float64, per-frame squared feature distances to every row
+    feat_slots : (m,) int64, rows of ``feat_ring`` for the chunk's m frames, oldest first
+    seq_start : (N,) int64, first row of each row's sequence
+
+    Returns
+    -------
+    d_x, d_s : (N,) arrays, equal to :func:`chunk_distances` on the per-row pose rows.
+    """
+    n = len(seq_start)
+    pose_slots = np.asarray(pose_slots, np.int64)
+    if len(pose_slots) > chunk_poses.shape[1]:
+        raise ValueError(f"{len(pose_slots)} pose frames for chunks of {chunk_poses.shape[1]}")
+    for name, ring, width in (("pose_ring", pose_ring, int(chunk_poses.max(initial=-1)) + 1),
+                              ("feat_ring", feat_ring, n)):
+        if (ring.dtype != np.float64 or ring.ndim != 2 or ring.shape[1] < width
+                or not ring.flags.c_contiguous):
+            raise ValueError(f"{name} must be a C-contiguous float64 array of at least {width} columns")
+    dx, ds = np.empty(n), np.empty(n)
+    _distinct_chunk_kernel(pose_ring, pose_slots, np.ascontiguousarray(chunk_poses, np.int64),
+                           np.ascontiguousarray(chunk_of_row, np.int64), feat_ring,
+                           np.asarray(feat_slots, np.int64), np.ascontiguousarray(seq_start, np.int64),
+                           np.empty(chunk_poses.shape[0]), dx, ds)
+    return dx, ds

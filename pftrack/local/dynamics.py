@@ -80,13 +80,16 @@ def clip_matrices(clips: list[np.ndarray], center: np.ndarray | float = 0.0
 
     Parameters
     ----------
-    clips : list of (L, m) arrays, L >= 3, angles in degrees
+    clips : list of (L, m) arrays, L >= 3, angles in degrees (clips shorter than 3 are skipped)
     center : (m,) angles subtracted (wrapped) before stacking
 
     Returns
     -------
     U : (m, n), V : (2m + 1, n) (the last row is ones, for the intercept), group : (n,)
     """
+    stacked = _equal_clips(clips)
+    if stacked is not None:
+        return _stacked_clip_matrices(stacked, np.arange(len(clips)), center)
     us, vs, gs = [], [], []
     for g, c in enumerate(clips):
         c = np.asarray(c, float)
@@ -100,6 +103,38 @@ def clip_matrices(clips: list[np.ndarray], center: np.ndarray | float = 0.0
     if not us:
         raise PftrackError("an AR(2) fit needs at least one clip of three or more poses")
     return np.hstack(us), np.hstack(vs), np.concatenate(gs)
+
+
+def _equal_clips(clips) -> np.ndarray | None:
+    """The clips as one (n, L, m) float array when all are 2-D, usable (L >= 3) and of one shape.
+
+    A local region's clips are (all but at the shortest sequences) 2l + 1 poses
+    each, so the fit can treat them as one array instead of looping over them.
+    """
+    if isinstance(clips, np.ndarray) and clips.ndim == 3 and clips.shape[1] >= 3:
+        return np.asarray(clips, float)
+    if len(clips) == 0:
+        return None
+    shape = np.shape(clips[0])
+    if len(shape) != 2 or shape[0] < 3 or any(np.shape(c) != shape for c in clips):
+        return None
+    return np.asarray(np.stack([np.asarray(c) for c in clips]), float)
+
+
+def _stacked_clip_matrices(X: np.ndarray, ids: np.ndarray, center) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`clip_matrices` of the (n, L, m) clips ``X`` (ids: each clip's group), without a loop.
+
+    The same element-wise operations per clip as the loop, in the same column
+    order (clip by clip, time within a clip), so the matrices are bit-identical.
+    """
+    n, L, m = X.shape
+    c = np.rad2deg(np.unwrap(np.deg2rad(wrap_deg(X - center)), axis=1))
+    U = c[:, 2:].reshape(-1, m).T
+    V = np.empty((2 * m + 1, n * (L - 2)))
+    V[:m] = c[:, 1:-1].reshape(-1, m).T
+    V[m:2 * m] = c[:, :-2].reshape(-1, m).T
+    V[2 * m] = 1.0
+    return U, V, np.repeat(ids, L - 2)
 
 
 def _solve(U, V, lam, C0):
@@ -121,26 +156,39 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
     Folds hold out whole clips (neighbouring columns of one clip are not
     independent). With fewer clips than folds, leave-one-clip-out; with one
     clip, the largest lambda of the grid (the model stays near constant velocity).
+
+    Parameters
+    ----------
+    clips : list of (L, m) arrays (or one (n, L, m) array), angles in degrees
+    lambdas : the regularisers to choose from
+    folds : K of the cross-validation
+    noise_min_std : degrees added in quadrature to the residual covariance Q
+
+    Returns
+    -------
+    ARModel
     """
-    usable = [np.asarray(c, float) for c in clips if np.ndim(c) == 2 and len(c) >= 3]
-    center = circular_mean_deg(np.vstack(usable), axis=0) if usable else 0.0
-    U, V, group = clip_matrices(clips, center)
+    stacked = _equal_clips(clips)
+    if stacked is not None:
+        # The centre from the clips as given: the mean's summation order follows the memory
+        # order of the stacked poses (a database loaded from .npz is Fortran-ordered), and
+        # np.vstack keeps it, as the loop below does, so both paths give the same bits.
+        flat = stacked.reshape(-1, stacked.shape[2]) if isinstance(clips, np.ndarray) else np.vstack(clips)
+        center = circular_mean_deg(np.asarray(flat, float), axis=0)
+        U, V, group = _stacked_clip_matrices(stacked, np.arange(len(stacked)), center)
+    else:
+        usable = [np.asarray(c, float) for c in clips if np.ndim(c) == 2 and len(c) >= 3]
+        center = circular_mean_deg(np.vstack(usable), axis=0) if usable else 0.0
+        U, V, group = clip_matrices(clips, center)
     m = U.shape[0]
     C0 = constant_velocity(m)
     ids = np.unique(group)
     lambdas = [float(x) for x in lambdas]
     if len(ids) >= 2:
         n_folds = min(folds, len(ids))
-        fold_of = {g: i % n_folds for i, g in enumerate(ids)}
-        fold = np.array([fold_of[g] for g in group])
-        errs = []
-        for lam in lambdas:
-            sq = 0.0
-            for f in range(n_folds):
-                tr, te = fold != f, fold == f
-                C = _solve(U[:, tr], V[:, tr], lam, C0)
-                sq += float(((U[:, te] - C @ V[:, te]) ** 2).sum())
-            errs.append(sq / U.size)
+        # Fold of each usable clip by its rank among them, then of each column.
+        fold = (np.searchsorted(ids, group) % n_folds)
+        errs = _cv_errors(U, V, fold, n_folds, np.array(lambdas), C0)
         best = int(np.argmin(errs))
         lam, cv_error = lambdas[best], errs[best]
     else:
@@ -153,6 +201,29 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
                    intercept=C[:, 2 * m].copy(), noise=noise, lam=lam, cv_error=cv_error)
 
 
+def _cv_errors(U, V, fold, n_folds, lambdas, C0) -> list[float]:
+    """Mean held-out squared error per angle of each lambda, by K-fold cross-validation.
+
+    The training Gram matrices of a fold are formed once for all lambdas and the
+    lambdas' systems solved in one batched call: the same products and the same
+    LAPACK solves as :func:`_solve` per (lambda, fold), without repeating the
+    column selection and the products seven times.
+    """
+    m2 = V.shape[0]
+    eye = np.eye(m2)
+    sq = np.zeros(len(lambdas))
+    for f in range(n_folds):
+        tr, te = fold != f, fold == f
+        Vtr, Utr = V[:, tr], U[:, tr]
+        G = (Vtr @ Vtr.T)[None] + lambdas[:, None, None] * eye
+        R = (Utr @ Vtr.T)[None] + lambdas[:, None, None] * C0
+        C = np.linalg.solve(G, R.transpose(0, 2, 1)).transpose(0, 2, 1)
+        # All lambdas' held-out residuals in one stacked product (one gemm per lambda inside).
+        res = U[:, te][None] - C @ V[:, te]
+        sq += (res * res).reshape(len(lambdas), -1).sum(axis=1)
+    return [float(x) / U.size for x in sq]
+
+
 def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarray,
                  rows: np.ndarray, half: int = DEFAULT_HALF_CLIP, n_angles: int = 10) -> list[np.ndarray]:
     """The 2l+1-pose clip T_k around each region row, inside its own sequence.
@@ -160,14 +231,14 @@ def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarr
     A clip that would run past either end of its sequence is shifted to fit
     (so every clip has 2l+1 poses when the sequence is that long).
     """
-    clips = []
+    rows = np.asarray(rows, int)
     L = 2 * half + 1
-    for r in np.asarray(rows, int):
-        s, n = int(seq_start[r]), int(seq_len[r])
-        lo = min(max(r - half, s), max(s + n - L, s))
-        hi = min(lo + L, s + n)
-        clips.append(db_angles[lo:hi, :n_angles])
-    return clips
+    s, n = np.asarray(seq_start)[rows].astype(int), np.asarray(seq_len)[rows].astype(int)
+    lo = np.minimum(np.maximum(rows - half, s), np.maximum(s + n - L, s))
+    hi = np.minimum(lo + L, s + n)
+    # Views (not one gathered copy): they keep db_angles' memory order, which fixes the
+    # summation order of the fit's circular mean (see fit_ar2).
+    return [db_angles[a:b, :n_angles] for a, b in zip(lo.tolist(), hi.tolist())]
 
 
 def fit_global_ar2(db, lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,

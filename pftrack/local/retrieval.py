@@ -13,7 +13,11 @@ concatenated chunk features. Each is min-max normalised over the database
 Per-frame distance vectors (one query frame against every database row) are
 the expensive part, and consecutive queries share all but one frame of each
 chunk; :class:`FrameDistanceCache` keeps them so that a tracker computes each
-observed frame's and each estimate's vector once.
+observed frame's and each estimate's vector once. The body shapes of one motion
+frame share its angles (a database of 15 shapes has 15 copies of every pose),
+so pose distances are computed once per *distinct* pose and chunk pose
+distances once per distinct chunk of poses, then gathered to the rows: the
+same numbers, a fifteenth of the work.
 """
 
 from __future__ import annotations
@@ -25,7 +29,8 @@ import numpy as np
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..pose import N_JOINT_ANGLES
-from ._kernels import chunk_distances, feature_frame_distance2, pose_frame_distance
+from ._kernels import (block_features, chunk_distances, distinct_chunk_distances, distinct_pose_distance,
+                       feature_distance_blocked, feature_frame_distance2)
 
 DEFAULT_ALPHA = 0.8
 DEFAULT_REGION_SIZE = 60
@@ -42,21 +47,30 @@ class RetrievalIndex:
 
     Attributes
     ----------
-    cos, sin : (N, 10) float64, of the database joint angles
+    cos, sin : (U, 10) float64, of the joint angles of the U distinct database poses
+    pose_of_row : (N,) int64, distinct pose of each row (rows with bit-identical angles share one)
     features : (N, 150) float32 (half the memory traffic of float64 for the
         per-frame matrix-vector product; the features are in [0, 1])
     feat_sq : (N,) float64 squared norms of the features
     seq_start : (N,) int64, first row of each row's sequence; the row j frames
         before i in its sequence is max(i - j, seq_start[i]) (clamped at the start)
     k : chunk length
+    feature_blocks : the features in :func:`~pftrack.local._kernels.block_features` layout
+        (rows innermost), for the per-frame distance kernel
+    chunk_poses : (C, k) int64, distinct pose at lag j (0 = the row) of each distinct chunk
+    chunk_of_row : (N,) int64, distinct chunk of each row
     """
 
     cos: np.ndarray
     sin: np.ndarray
+    pose_of_row: np.ndarray
     features: np.ndarray
     feat_sq: np.ndarray
     seq_start: np.ndarray
     k: int
+    feature_blocks: np.ndarray
+    chunk_poses: np.ndarray
+    chunk_of_row: np.ndarray
 
     @classmethod
     def build(cls, db: MotionDatabase, k: int | None = None) -> "RetrievalIndex":
@@ -66,26 +80,44 @@ class RetrievalIndex:
         k = chunk_length(db.fps) if k is None else int(k)
         if k < 1:
             raise PftrackError(f"chunk length must be at least 1, got {k}")
-        a = np.deg2rad(db.angles[:, :N_JOINT_ANGLES].astype(np.float64))
+        joint = np.ascontiguousarray(db.angles[:, :N_JOINT_ANGLES])
+        # Distinct poses by their bits: rows with identical angles get identical distances.
+        _, first, pose_of_row = np.unique(joint.view(np.dtype((np.void, joint.dtype.itemsize * joint.shape[1])))
+                                          .ravel(), return_index=True, return_inverse=True)
+        a = np.deg2rad(joint[first].astype(np.float64))
         feats = np.ascontiguousarray(db.features, dtype=np.float32)
         starts = np.array([s.start for s in db.sequences], dtype=np.int64)[db.seq]
         f64 = feats.astype(np.float64)
-        return cls(np.cos(a), np.sin(a), feats, np.einsum("ij,ij->i", f64, f64), starts, k)
+        rows = np.arange(len(db))
+        lagged = np.stack([pose_of_row[np.maximum(rows - j, starts)] for j in range(k)], axis=1)
+        chunk_poses, chunk_of_row = np.unique(lagged, axis=0, return_inverse=True)
+        return cls(np.cos(a), np.sin(a), pose_of_row.astype(np.int64).ravel(), feats,
+                   np.einsum("ij,ij->i", f64, f64), starts, k, block_features(feats),
+                   np.ascontiguousarray(chunk_poses, np.int64), chunk_of_row.astype(np.int64).ravel())
+
+    def distinct_pose_distance(self, angles_deg: np.ndarray) -> np.ndarray:
+        """Eq. (6) between one pose (10 joint angles, degrees) and every distinct database pose: (U,)."""
+        a = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)[:N_JOINT_ANGLES])
+        return distinct_pose_distance(self.cos, self.sin, a)
 
     def pose_frame_distance(self, angles_deg: np.ndarray) -> np.ndarray:
         """Eq. (6) between one pose (10 joint angles, degrees) and every database row: (N,)."""
-        a = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)[:N_JOINT_ANGLES])
-        return pose_frame_distance(self.cos, self.sin, a)
+        return self.distinct_pose_distance(angles_deg)[self.pose_of_row]
 
     def pose_frame_distance_numpy(self, angles_deg: np.ndarray) -> np.ndarray:
-        """NumPy reference of :meth:`pose_frame_distance`."""
+        """NumPy reference of :meth:`pose_frame_distance`, row by row (no distinct-pose sharing)."""
         a = np.deg2rad(np.asarray(angles_deg, dtype=np.float64)[:N_JOINT_ANGLES])
+        cos, sin = self.cos[self.pose_of_row], self.sin[self.pose_of_row]
         # |e^{ia} - e^{ib}|^2 = 2 - 2 cos(a - b); clip guards rounding just below zero.
-        c = self.cos * np.cos(a) + self.sin * np.sin(a)
+        c = cos * np.cos(a) + sin * np.sin(a)
         return np.sqrt(np.clip(2.0 - 2.0 * c, 0.0, None)).mean(axis=1)
 
     def feature_frame_distance2(self, feature: np.ndarray) -> np.ndarray:
         """Squared Euclidean distance between one 150-bin feature and every row's: (N,)."""
+        return feature_distance_blocked(self.feature_blocks, self.feat_sq, feature)
+
+    def feature_frame_distance2_rows(self, feature: np.ndarray) -> np.ndarray:
+        """:meth:`feature_frame_distance2` by the row-by-row kernel (the blocked one's bitwise reference)."""
         return feature_frame_distance2(self.features, self.feat_sq, feature)
 
     def feature_frame_distance2_numpy(self, feature: np.ndarray) -> np.ndarray:
@@ -164,7 +196,7 @@ class FrameDistanceCache:
     def __init__(self, index: RetrievalIndex):
         self.index = index
         n = len(index.feat_sq)
-        self._pose_ring = np.zeros((index.k, n))
+        self._pose_ring = np.zeros((index.k, len(index.cos)))  # per distinct pose
         self._feat_ring = np.zeros((index.k, n))
         self._has_pose: set[int] = set()
         self._has_feat: set[int] = set()
@@ -182,7 +214,7 @@ class FrameDistanceCache:
         """Record the pose (the estimate) of frame t for the queries of later frames."""
         if t not in self._has_feat:
             raise PftrackError(f"record frame {t}'s silhouette feature before its pose")
-        self._pose_ring[self._slot(t)] = self.index.pose_frame_distance(angles_deg)
+        self._pose_ring[self._slot(t)] = self.index.distinct_pose_distance(angles_deg)
         self._has_pose.add(t)
 
     def query(self, t: int, prediction_deg: np.ndarray | None, alpha: float = DEFAULT_ALPHA) -> np.ndarray:
@@ -204,9 +236,10 @@ class FrameDistanceCache:
             frames.append(f)
         frames.reverse()
         feat_slots = np.array([self._slot(f) for f in frames])
+        ix = self.index
         if prediction_deg is None:
-            _, d_s = chunk_distances(self._pose_ring, feat_slots[:0], self._feat_ring, feat_slots,
-                                     self.index.seq_start)
+            _, d_s = distinct_chunk_distances(self._pose_ring, feat_slots[:0], ix.chunk_poses,
+                                              ix.chunk_of_row, self._feat_ring, feat_slots, ix.seq_start)
             return _minmax(d_s)
         pose_frames = [t]
         for f in range(t - 1, frames[0] - 1, -1):
@@ -215,9 +248,9 @@ class FrameDistanceCache:
             pose_frames.append(f)
         pose_frames.reverse()
         # The prediction takes frame t's slot until set_pose(t, estimate) replaces it.
-        self._pose_ring[self._slot(t)] = self.index.pose_frame_distance(prediction_deg)
+        self._pose_ring[self._slot(t)] = ix.distinct_pose_distance(prediction_deg)
         self._has_pose.discard(t)
         pose_slots = np.array([self._slot(f) for f in pose_frames])
-        d_x, d_s = chunk_distances(self._pose_ring, pose_slots, self._feat_ring, feat_slots,
-                                   self.index.seq_start)
+        d_x, d_s = distinct_chunk_distances(self._pose_ring, pose_slots, ix.chunk_poses, ix.chunk_of_row,
+                                            self._feat_ring, feat_slots, ix.seq_start)
         return combined_distance(d_x, d_s, alpha)
