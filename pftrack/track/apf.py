@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
@@ -70,20 +69,47 @@ def solve_beta(energies: np.ndarray, target_ess: float) -> float:
     if d.max() <= 0.0:
         return 0.0
 
-    def f(beta):
-        with np.errstate(over="ignore", under="ignore"):
-            return effective_sample_size(normalise_log_weights(-beta * d)) - target_ess
+    log_target = np.log(target_ess)
 
-    if f(0.0) <= 0.0:
+    def g(u):
+        # log ESS(e^u) - log target and its slope in u = log beta (closed form: no extra pass).
+        beta = np.exp(u)
+        with np.errstate(under="ignore"):
+            w = np.exp(-beta * d)              # d.min() == 0: the largest weight is 1, no overflow
+        w2 = w * w
+        s1, s2 = w.sum(), w2.sum()
+        m1, m2 = (d @ w) / s1, (d @ w2) / s2
+        return 2.0 * np.log(s1) - np.log(s2) - log_target, beta * 2.0 * (m2 - m1)
+
+    if len(d) <= target_ess:               # the ESS at beta = 0 is the number of valid particles
         return 0.0
     hi = 1.0 / float(np.median(d[d > 0]))
     if not np.isfinite(hi) or hi <= 0.0:
         hi = np.finfo(float).tiny
-    while f(hi) > 0.0:
+    while g(np.log(hi))[0] > 0.0:
         hi *= 4.0
         if hi > _BETA_MAX:
             return _BETA_MAX
-    return float(brentq(f, 0.0, hi, xtol=1e-12 * hi, rtol=1e-10))
+    lo = hi
+    while g(np.log(lo))[0] <= 0.0:
+        lo /= 4.0
+    # Safeguarded Newton in log beta (log ESS is smooth and decreasing in it): a few O(P) steps,
+    # where a bracketing root finder on ESS itself takes tens of passes.
+    a, b = np.log(lo), np.log(hi)
+    u = 0.5 * (a + b)
+    for _ in range(60):
+        f, slope = g(u)
+        if abs(f) < 1e-12:
+            break
+        if f > 0.0:
+            a = u
+        else:
+            b = u
+        step = u - f / slope if slope < 0.0 else np.nan
+        u = step if a < step < b else 0.5 * (a + b)
+        if b - a < 1e-13:
+            break
+    return float(np.exp(u))
 
 
 def _energies(objective, x) -> np.ndarray:

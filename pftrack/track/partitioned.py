@@ -1,0 +1,252 @@
+"""Partitioned annealed particle search over the body's hierarchy (Deutscher & Reid 2005).
+
+The flat search (:mod:`.apf`) diffuses all 16 DOF at once, so each layer's few
+hundred particles sample a 16-dimensional shell around the survivors. The body
+is a hierarchy of nearly independent parts; here the search anneals one part
+at a time, every layer still weighted by the *full* objective:
+
+1. ``trunk``: root position, torso, head and the four virtual angles (where the
+   limbs hang from);
+2. ``legs``: both thighs and shins together, so that their crossing is searched
+   jointly (a left/right exchange is one move, not two);
+3. ``arms``: both upper arms and forearms.
+
+Within a stage the diffusion comes from the particles (:func:`particle_diffusion`):
+the weighted covariance of the resampled cloud over that stage's DOF (full, so
+correlated moves such as thigh and shin together are proposed as such), shrunk
+layer by layer and floored. The first layer's particles are drawn from the
+Gaussian proposal (the AR(2) prediction and its noise, as for the flat search);
+a stage stops early when its inverse temperature saturates (the energies of its
+survivors no longer differ). A short batched compass search (:func:`compass_refine`)
+then takes the best particle to the floor of its basin, every probe of a sweep
+scored in one parallel likelihood call (Gall et al.'s local optimisation after the
+global stage).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..angles import circular_mean_deg, wrap_deg
+from ..errors import PftrackError
+from ..pose import BONE_INDEX, N_BONES, N_DOF
+from .apf import APFResult, _energies, _weighted_stats, solve_beta
+from .resampling import normalise_log_weights, systematic_resample
+
+
+def _bones(*names: str) -> tuple[int, ...]:
+    return tuple(BONE_INDEX[n] for n in names)
+
+
+#: The stages of the search: name -> DOF indices into the 16-DOF state.
+PARTITIONS: dict[str, tuple[int, ...]] = {
+    "trunk": _bones("torso", "head", "v_l_hip", "v_r_hip", "v_l_shoulder", "v_r_shoulder") + (N_BONES, N_BONES + 1),
+    "legs": _bones("l_thigh", "l_shin", "r_thigh", "r_shin"),
+    "arms": _bones("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm"),
+}
+DEFAULT_STAGES: tuple[str, ...] = ("trunk", "legs", "arms")
+DEFAULT_STAGE_LAYERS = 2
+DEFAULT_REFINE_SWEEPS = 6
+
+
+@dataclass
+class LayerRecord:
+    """One layer of the search, for the layer figure and diagnostics."""
+
+    stage: str
+    beta: float
+    best_energy: float
+    best_state: np.ndarray   # (16,) best state found so far
+    spread: np.ndarray       # diffusion std of the stage's DOF used to make this layer
+    evaluations: int         # particles scored so far
+
+
+def _is_angle(dofs) -> np.ndarray:
+    return np.asarray(dofs) < N_BONES
+
+
+def particle_diffusion(x: np.ndarray, dofs, shrink: float, floor: np.ndarray) -> np.ndarray:
+    """Cholesky factor of the diffusion covariance of a stage from its (equally weighted) particles.
+
+    ``shrink**2 x cov(particles[:, dofs]) + diag(floor**2)``: the particles' own spread
+    and correlations, shrunk, with a floor so that a collapsed cloud still moves.
+    Angle deviations are wrapped around the circular mean.
+
+    Parameters
+    ----------
+    x : (P, 16) particles (after resampling: equal weights)
+    dofs : indices of the stage's DOF
+    shrink : factor on the standard deviations (< 1 narrows the cloud layer by layer)
+    floor : (len(dofs),) minimum standard deviation per DOF
+
+    Returns
+    -------
+    (D, D) lower-triangular factor L with L L^T the diffusion covariance.
+    """
+    sub = x[:, dofs]
+    ang = _is_angle(dofs)
+    mean = sub.mean(axis=0)
+    if ang.any():
+        mean[ang] = circular_mean_deg(sub[:, ang], axis=0)
+    dev = sub - mean
+    dev[:, ang] = wrap_deg(dev[:, ang])
+    cov = dev.T @ dev / len(sub)
+    cov = shrink * shrink * cov + np.diag(np.asarray(floor, float) ** 2)
+    return np.linalg.cholesky(cov)
+
+
+def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
+                   sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
+                   min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
+    """Batched compass (coordinate pattern) search from ``x``.
+
+    Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
+    (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
+    probe lowered the energy, keeps the combined move if it is better still (else the
+    single best probe), and halves the steps of the DOF that did not improve.
+
+    Returns
+    -------
+    (state, energy, evaluations)
+    """
+    x = np.asarray(x, float).copy()
+    step = np.asarray(step, float).copy()
+    n_dof = len(x)
+    n_eval = 0
+    eye = np.eye(n_dof)
+    for _ in range(int(sweeps)):
+        active = step > min_step
+        if not active.any():
+            break
+        d = np.flatnonzero(active)
+        probes = np.concatenate([x + eye[d] * step[d, None], x - eye[d] * step[d, None]])
+        probes[:, :N_BONES] = wrap_deg(probes[:, :N_BONES])
+        e = _energies(objective, probes)
+        n_eval += len(probes)
+        k = len(d)
+        e_plus, e_minus = e[:k], e[k:]
+        gain = energy - np.minimum(e_plus, e_minus)
+        better = gain > 0
+        if not better.any():
+            step[d] *= shrink
+            continue
+        move = np.zeros(n_dof)
+        sign = np.where(e_plus <= e_minus, 1.0, -1.0)
+        move[d[better]] = sign[better] * step[d[better]]
+        combined = x + move
+        combined[:N_BONES] = wrap_deg(combined[:N_BONES])
+        e_comb = float(_energies(objective, combined[None])[0])
+        n_eval += 1
+        i = int(np.argmin(e))
+        if e_comb <= e[i]:
+            x, energy = combined, e_comb
+        else:
+            x, energy = probes[i].copy(), float(e[i])
+        step[d[~better]] *= shrink
+    return x, float(energy), n_eval
+
+
+def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random.Generator,
+                       n_particles: int, stage_layers: int = DEFAULT_STAGE_LAYERS,
+                       stages=DEFAULT_STAGES, ess_fraction: float = 0.5, shrink: float = 0.6,
+                       min_std: np.ndarray | float = 0.05, extra: np.ndarray | None = None,
+                       refine_sweeps: int = DEFAULT_REFINE_SWEEPS,
+                       partitions: dict | None = None, record: list | None = None) -> APFResult:
+    """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
+
+    Parameters
+    ----------
+    objective : callable
+        (P, 16) -> (P,) energies (+inf for invalid states).
+    mean : (16,) proposal mean (the initial point)
+    cov : (16, 16) proposal covariance
+    rng : numpy.random.Generator
+    n_particles : particles per layer
+    stage_layers : annealing layers per stage
+    stages : names of :data:`PARTITIONS` (or of ``partitions``), searched in this order
+    ess_fraction : effective sample size kept by each layer's weights, fraction of P
+    shrink : diffusion spread factor on the particles' covariance
+    min_std : floor of the diffusion standard deviation (per DOF of the 16, or a scalar)
+    extra : (E, 16), optional particles put into the first layer (e.g. the initial point)
+    refine_sweeps : sweeps of :func:`compass_refine` on the best particle (0: none)
+    partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
+    record : list, optional; receives one :class:`LayerRecord` per layer
+
+    Returns
+    -------
+    APFResult
+        ``state``/``energy`` the best state found (after refinement); ``mean``/``std`` of the
+        last layer's weighted particles (the posterior spread); ``betas`` per layer.
+    """
+    if n_particles < 2 or stage_layers < 1:
+        raise PftrackError("the partitioned search needs at least 2 particles and 1 layer per stage")
+    if not 0.0 < ess_fraction < 1.0:
+        raise PftrackError(f"ess_fraction must be in (0, 1), got {ess_fraction}")
+    parts = partitions or PARTITIONS
+    unknown = [s for s in stages if s not in parts]
+    if unknown:
+        raise PftrackError(f"unknown search stage(s) {unknown}; choose from {sorted(parts)}")
+    mean = np.asarray(mean, float)
+    cov = np.asarray(cov, float)
+    floor = np.broadcast_to(np.asarray(min_std, float), (N_DOF,))
+    x = mean + rng.standard_normal((n_particles, len(mean))) @ np.linalg.cholesky(cov).T
+    if extra is not None:
+        x[: len(extra)] = extra
+    x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
+    e = _energies(objective, x)
+    n_eval = len(x)
+    best_i = int(np.argmin(e))
+    best_x, best_e = x[best_i].copy(), float(e[best_i])
+    betas, degenerate = [], False
+    post_mean, post_std = _weighted_stats(x, _weights(e, ess_fraction * n_particles))
+    for stage in stages:
+        dofs = np.asarray(parts[stage], np.int64)
+        for _ in range(stage_layers):
+            beta = solve_beta(e, ess_fraction * n_particles)
+            betas.append(beta)
+            finite = np.isfinite(e)
+            if not finite.any():
+                degenerate = True
+                break
+            with np.errstate(invalid="ignore", over="ignore"):
+                w = normalise_log_weights(np.where(finite, -beta * (e - e[finite].min()), -np.inf))
+            if beta == 0.0:
+                # All energies equal (or too few valid): the likelihood says nothing here.
+                degenerate = True
+            idx = systematic_resample(w, rng)
+            x, e = x[idx], e[idx]
+            chol = particle_diffusion(x, dofs, shrink, floor[dofs])
+            x = x.copy()
+            x[:, dofs] += rng.standard_normal((len(x), len(dofs))) @ chol.T
+            x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
+            e = _energies(objective, x)
+            n_eval += len(x)
+            i = int(np.argmin(e))
+            if e[i] < best_e:
+                best_x, best_e = x[i].copy(), float(e[i])
+            if record is not None:
+                record.append(LayerRecord(stage, beta, best_e, best_x.copy(),
+                                          np.sqrt(np.diag(chol @ chol.T)), n_eval))
+        # A stage's DOF stop moving once it ends, and the later stages' resampling collapses them:
+        # their posterior is read off the cloud at the end of their own stage.
+        m, sd = _weighted_stats(x, _weights(e, ess_fraction * n_particles))
+        post_mean[dofs], post_std[dofs] = m[dofs], sd[dofs]
+    if not np.isfinite(e).any():
+        degenerate = True
+    if refine_sweeps > 0 and np.isfinite(best_e):
+        step = np.maximum(np.sqrt(np.diag(cov)) * 0.5, floor)
+        best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps)
+        n_eval += k
+    return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
+
+
+def _weights(e: np.ndarray, target_ess: float) -> np.ndarray:
+    """Normalised annealing weights exp(-beta E) of a cloud at the beta giving ``target_ess``."""
+    beta = solve_beta(e, target_ess)
+    finite = np.isfinite(e)
+    if not finite.any():
+        return np.full(len(e), 1.0 / len(e))
+    with np.errstate(invalid="ignore", over="ignore"):
+        return normalise_log_weights(np.where(finite, -beta * (e - e[finite].min()), -np.inf))

@@ -1,0 +1,141 @@
+"""The partitioned annealed search: diffusion from the particles, stage isolation, compass refinement.
+
+References are independent of the code under test: NumPy's ``np.cov`` for the diffusion covariance, the
+known minimum of a quadratic for the searches, and the set of first-layer particles for what a stage may move.
+"""
+
+import numpy as np
+import pytest
+
+from pftrack.errors import PftrackError
+from pftrack.pose import N_DOF
+from pftrack.track.partitioned import (PARTITIONS, compass_refine, particle_diffusion,
+                                       partitioned_search)
+
+
+def quadratic(target, scale):
+    def f(states):
+        d = (np.atleast_2d(states) - target) / scale
+        return 0.5 * np.sum(d * d, axis=1)
+    return f
+
+
+TARGET = np.r_[np.linspace(-20, 20, 14), 55.0, 80.0]
+SCALE = np.r_[np.full(14, 2.0), 1.0, 1.0]
+
+
+def test_partitions_cover_every_dof_once():
+    dofs = np.concatenate([PARTITIONS[k] for k in PARTITIONS])
+    assert sorted(dofs.tolist()) == list(range(N_DOF))
+
+
+def test_particle_diffusion_is_the_shrunk_sample_covariance_plus_the_floor():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(400, N_DOF)) * 3.0
+    x[:, 2] += 0.8 * x[:, 3]                       # correlated thigh and shin
+    dofs = np.asarray(PARTITIONS["legs"])
+    floor = np.array([0.1, 0.2, 0.3, 0.4])
+    chol = particle_diffusion(x, dofs, shrink=0.5, floor=floor)
+    expected = 0.25 * np.cov(x[:, dofs], rowvar=False, bias=True) + np.diag(floor ** 2)
+    # The angles' mean is circular: equal to the arithmetic one to ~1e-7 for a cloud of a few degrees.
+    np.testing.assert_allclose(chol @ chol.T, expected, rtol=1e-5, atol=1e-6)
+
+
+def test_particle_diffusion_wraps_angles_across_180():
+    rng = np.random.default_rng(1)
+    base = rng.normal(size=(300, N_DOF)) * 2.0
+    across = base.copy()
+    across[:, 2] = ((base[:, 2] + 180.0 + 180.0) % 360.0) - 180.0   # the same cloud around +-180 deg
+    dofs = np.asarray(PARTITIONS["legs"])
+    c0 = particle_diffusion(base, dofs, 1.0, np.zeros(4) + 1e-9)
+    c1 = particle_diffusion(across, dofs, 1.0, np.zeros(4) + 1e-9)
+    np.testing.assert_allclose(c1 @ c1.T, c0 @ c0.T, rtol=1e-8, atol=1e-8)
+
+
+def test_compass_refine_reaches_the_minimum_of_a_quadratic():
+    f = quadratic(TARGET, SCALE)
+    x0 = TARGET + np.r_[np.full(14, 3.3), -2.2, 1.7]
+    x, e, n = compass_refine(f, x0, float(f(x0)[0]), step=np.full(N_DOF, 4.0), sweeps=40, min_step=1e-3)
+    np.testing.assert_allclose(x, TARGET, atol=0.01)
+    assert e < 1e-4 and n > 0
+
+
+def test_compass_refine_never_raises_the_energy():
+    rng = np.random.default_rng(2)
+    noise = rng.normal(size=1000)
+
+    def bumpy(states):
+        s = np.atleast_2d(states)
+        return quadratic(TARGET, SCALE)(s) + noise[(np.abs(s).sum(axis=1) * 10).astype(int) % 1000]
+
+    x0 = TARGET + 5.0
+    e0 = float(bumpy(x0)[0])
+    _, e, _ = compass_refine(bumpy, x0, e0, step=np.full(N_DOF, 2.0), sweeps=5)
+    assert e <= e0
+
+
+def test_partitioned_search_finds_the_minimum_of_a_quadratic():
+    f = quadratic(TARGET, SCALE)
+    start = TARGET + np.r_[np.full(14, 4.0), 3.0, -3.0]
+    cov = np.diag(np.r_[np.full(14, 5.0), 3.0, 3.0] ** 2)
+    r = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, refine_sweeps=0)
+    assert r.energy < 0.5 * float(f(start)[0])
+    refined = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, refine_sweeps=12)
+    assert refined.energy <= r.energy
+    np.testing.assert_allclose(refined.state, TARGET, atol=0.5)
+    assert len(r.betas) == 3 * 2 and all(b > 0 for b in r.betas) and not r.degenerate
+
+
+def test_partitioned_beats_the_flat_search_on_a_separable_problem_at_the_same_budget():
+    """The reason for partitioning: a 16-D shell sampled flat finds less than 4-8-D stages in turn."""
+    from pftrack.track.apf import annealed_search
+
+    f = quadratic(TARGET, SCALE)
+    start = TARGET + np.r_[np.full(14, 4.0), 3.0, -3.0]
+    cov = np.diag(np.r_[np.full(14, 5.0), 3.0, 3.0] ** 2)
+    flat = [annealed_search(f, start, cov, np.random.default_rng(s), 300, 5).energy for s in range(4)]
+    part = [partitioned_search(f, start, cov, np.random.default_rng(s), 200, 2, refine_sweeps=0).energy
+            for s in range(4)]                                        # 1400 evaluations vs 1500
+    assert np.mean(part) < 0.8 * np.mean(flat), (part, flat)
+
+
+def test_a_stage_moves_only_its_own_dofs():
+    """After the first (proposal) layer, every scored state's other DOF come from a first-layer particle."""
+    seen = []
+
+    def f(states):
+        s = np.atleast_2d(states)
+        seen.append(s.copy())
+        return quadratic(TARGET, SCALE)(s)
+
+    cov = np.eye(N_DOF) * 9.0
+    partitioned_search(f, TARGET + 2.0, cov, np.random.default_rng(4), n_particles=50,
+                       stages=("legs",), stage_layers=3, refine_sweeps=0)
+    legs = np.asarray(PARTITIONS["legs"])
+    others = np.setdiff1d(np.arange(N_DOF), legs)
+    first = {tuple(row) for row in seen[0][:, others]}
+    assert len(seen) == 4
+    for layer in seen[1:]:
+        assert all(tuple(row) in first for row in layer[:, others])
+        assert not all(tuple(row) in {tuple(r) for r in seen[0][:, legs]} for row in layer[:, legs])
+
+
+def test_same_generator_same_result_and_bad_arguments_raise():
+    f = quadratic(TARGET, SCALE)
+    cov = np.eye(N_DOF) * 4.0
+    a = partitioned_search(f, TARGET + 1, cov, np.random.default_rng(5), n_particles=40)
+    b = partitioned_search(f, TARGET + 1, cov, np.random.default_rng(5), n_particles=40)
+    np.testing.assert_array_equal(a.state, b.state)
+    np.testing.assert_array_equal(a.std, b.std)
+    with pytest.raises(PftrackError, match="stage"):
+        partitioned_search(f, TARGET, cov, np.random.default_rng(0), n_particles=40, stages=("tail",))
+    with pytest.raises(PftrackError, match="particles"):
+        partitioned_search(f, TARGET, cov, np.random.default_rng(0), n_particles=1)
+
+
+def test_all_invalid_particles_make_a_degenerate_search():
+    def f(states):
+        return np.full(len(np.atleast_2d(states)), np.inf)
+
+    r = partitioned_search(f, TARGET, np.eye(N_DOF), np.random.default_rng(0), n_particles=20)
+    assert r.degenerate
