@@ -197,3 +197,31 @@ def test_pose_scorer_levels_on_a_rendered_walk():
     want = np.array([_reference_coarse_energy(cobs, p) for p in polys[:20]])
     np.testing.assert_allclose(coarse[1:21], want, rtol=1e-12, atol=1e-12)
     assert stats.spearmanr(coarse[1:], sc.score(states[1:]))[0] > 0.9
+
+
+# -- the two row passes of the model DT (16-bit window-pruned brute force, envelope) -------------
+
+@pytest.mark.parametrize("shape", [(121, 136), (200, 120), (60, 35)])
+def test_both_row_passes_match_scipy(shape):
+    # (121, 136) is the largest region of its height on the 16-bit path
+    # ((H-1)^2 + (W-1)^2 = 32625 <= 32767): distances near the limit must not
+    # overflow; (200, 120) takes the envelope; (60, 35) is a coarse region.
+    from pftrack.likelihood._edt import SQ16_MAX
+    from pftrack.likelihood.reference import reference_distance_transform
+
+    h, w = shape
+    small = (h - 1) ** 2 + (w - 1) ** 2 <= SQ16_MAX
+    assert small == (shape != (200, 120))
+    rng = np.random.default_rng(h * w)
+    ref, polys = walking_particles(rng, 40, shape, spread=1.0)
+    # Also models squeezed into a corner: the farthest pixels are the opposite corner.
+    corner = np.array([[[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [0.0, 3.0]]])
+    lik = SilhouetteLikelihood(rasterize(ref, shape))
+    want = [reference_energy(lik.observed, p, raster="pftrack") for p in polys]
+    np.testing.assert_allclose(lik.score(polys), want, rtol=1e-12, atol=1e-12)
+    corners = np.stack([corner, corner + [w - 4.0, h - 4.0]])
+    want = [reference_energy(lik.observed, p, raster="pftrack") for p in corners]
+    np.testing.assert_allclose(lik.score(corners), want, rtol=1e-12, atol=1e-12)
+    from pftrack.likelihood import distance_transform
+    for m in (rasterize(polys[0], shape), rasterize(corner, shape), rng.random(shape) < 0.01):
+        assert np.array_equal(distance_transform(m), reference_distance_transform(m))

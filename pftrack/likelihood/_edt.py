@@ -42,6 +42,10 @@ import numpy as np
 #: distance a grid can hold.
 BIG = np.int64(1) << 62
 
+#: Grids whose largest squared distance ``(H-1)**2 + (W-1)**2`` is at most this
+#: take the 16-bit row pass (``_row_sq16``); larger ones the envelope.
+SQ16_MAX = 32767
+
 
 @numba.njit(cache=True, nogil=True)
 def _column_pass(mask, g, cols, r0, r1, c0, c1):
@@ -203,19 +207,109 @@ def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg):
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, out):
+def _row_sq16(grow, c0, c1, d16, kv, kh, px):
+    """Squared distances of one row into ``d16`` (W,) int16: window-pruned brute force.
+
+    The alternative to the envelope (``_envelope`` + ``_row_sq``) for grids
+    whose squared distances fit in 16 bits (``SQ16_MAX``): the minimum over the
+    parabolas ``(p - q)^2 + g(q)^2`` of the row is taken by full-row vector
+    passes (16 pixels per AVX2 instruction) over the few parabolas that can
+    win anywhere, which costs less than building the envelope (a branchy
+    stack) and evaluating it (a running maximum and gathers).
+
+    Which parabolas can win: compared with its left neighbour ``q - 1``,
+    parabola ``q`` is strictly lower only at ``p >= q + ceil(dl / 2)``,
+    ``dl = g(q)^2 - g(q-1)^2``; compared with its right neighbour only at
+    ``p <= q - floor((dr - 2) / 2) - 1``, ``dr = g(q)^2 - g(q+1)^2`` (expand the
+    squares: the difference of two neighbouring parabolas is linear in p).
+    Ties go to the left neighbour and are strict on the right, so of the
+    parabolas attaining a pixel's minimum the leftmost one of a run of
+    neighbours is never excluded: every pixel keeps one of its minimisers. A
+    parabola whose window is empty is dropped; one whose window is its own
+    pixel only is covered by ``d16[q] = g(q)^2`` (the same argument as the
+    plateau pruning of the module docstring). On body silhouettes about 14 of
+    the ~45 columns of a row remain (the envelope's pruning keeps ~29).
+    Columns of the box without silhouette (``g >= H + W``) always have an empty
+    window; columns outside ``c0..c1`` are not read.
+
+    ``kv``, ``kh`` (>= c1 - c0 + 5,) int16 scratch; ``px`` (>= W,) int16 holds
+    ``0, 1, 2, ...``. Needs ``(H-1)^2 + (W-1)^2 <= SQ16_MAX``: then no sum
+    below overflows (``|p - q| <= W - 1``, ``g(q) <= H - 1`` for a kept column).
+    """
+    W = d16.shape[0]
+    top = np.int16(SQ16_MAX)
+    for p in range(W):
+        d16[p] = top
+    nk = 0
+    for q in range(c0, c1 + 1):
+        gq = np.int64(grow[q])
+        h = gq * gq
+        a = 0
+        b = W - 1
+        if q > c0:
+            gl = np.int64(grow[q - 1])
+            a = max(a, q - ((gl * gl - h) >> 1))  # q + ceil(dl / 2); >> 1 is floor(/ 2) for negatives too
+        if q < c1:
+            gr = np.int64(grow[q + 1])
+            b = min(b, q - ((h - gr * gr - 2) >> 1) - 1)
+        hh = np.int16(min(h, SQ16_MAX))
+        d16[q] = min(d16[q], hh)
+        # Branch-free compaction: always write, advance only for a useful window.
+        kv[nk] = np.int16(q)
+        kh[nk] = hh
+        nk += (a < b) | ((a == b) & (a != q))
+    if nk == 0:
+        return
+    # Pad to a multiple of 4 with the last parabola (min is idempotent) so each
+    # pass below takes four parabolas: a quarter of the loads and stores of d16.
+    while nk % 4 != 0:
+        kv[nk] = kv[nk - 1]
+        kh[nk] = kh[nk - 1]
+        nk += 1
+    for k in range(0, nk, 4):
+        v0 = kv[k]
+        h0 = kh[k]
+        v1 = kv[k + 1]
+        h1 = kh[k + 1]
+        v2 = kv[k + 2]
+        h2 = kh[k + 2]
+        v3 = kv[k + 3]
+        h3 = kh[k + 3]
+        for p in range(W):
+            x = px[p]
+            # Explicit int16 casts: numba widens int16 arithmetic to int64, which
+            # would not vectorise on AVX2; the values fit (docstring).
+            a0 = np.int16(x - v0)
+            a1 = np.int16(x - v1)
+            a2 = np.int16(x - v2)
+            a3 = np.int16(x - v3)
+            m = min(min(np.int16(np.int16(a0 * a0) + h0), np.int16(np.int16(a1 * a1) + h1)),
+                    min(np.int16(np.int16(a2 * a2) + h2), np.int16(np.int16(a3 * a3) + h3)))
+            d16[p] = min(d16[p], m)
+
+
+@numba.njit(cache=True, nogil=True)
+def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, d16, kv, kh, px, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
-    ``out`` (H, W) float64; all ``inf`` when the mask is empty.
+    ``out`` (H, W) float64; all ``inf`` when the mask is empty. Rows go through
+    ``_row_sq16`` when the grid is small enough (``SQ16_MAX``), else through the
+    envelope; both are exact.
     """
     H, W = mask.shape
     ncols = _column_pass(mask, g, cols, 0, H - 1, 0, W - 1)
     if ncols == 0:
         out[:, :] = np.inf
         return
+    small = (H - 1) * (H - 1) + (W - 1) * (W - 1) <= SQ16_MAX
     for y in range(H):
         grow = g[y]
-        n, npr = _envelope(grow, cols, ncols, 0, W - 1, v, zn, zd, pr)
-        _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg)
-        for p in range(W):
-            out[y, p] = math.sqrt(d2[p])
+        if small:
+            _row_sq16(grow, 0, W - 1, d16, kv, kh, px)
+            for p in range(W):
+                out[y, p] = math.sqrt(d16[p])
+        else:
+            n, npr = _envelope(grow, cols, ncols, 0, W - 1, v, zn, zd, pr)
+            _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg)
+            for p in range(W):
+                out[y, p] = math.sqrt(d2[p])
