@@ -139,3 +139,22 @@ def test_all_invalid_particles_make_a_degenerate_search():
 
     r = partitioned_search(f, TARGET, np.eye(N_DOF), np.random.default_rng(0), n_particles=20)
     assert r.degenerate
+
+
+def test_coarse_layers_weight_the_first_layers_only_and_never_give_the_estimate():
+    levels = []
+    f = quadratic(TARGET, SCALE)
+
+    def two_level(states, level=0):
+        levels.append(level)
+        e = f(states)
+        return e - 100.0 if level else e      # a coarse level that would win if it were compared
+
+    r = partitioned_search(two_level, TARGET + 2.0, np.eye(N_DOF) * 4.0, np.random.default_rng(6),
+                           n_particles=60, coarse_layers=2, refine_sweeps=2)
+    assert levels[:2] == [1, 1] and set(levels[2:]) == {0}
+    assert r.energy == pytest.approx(float(f(r.state)[0]))
+    everything_coarse = []
+    partitioned_search(lambda s, level=0: everything_coarse.append(level) or f(s), TARGET, np.eye(N_DOF),
+                       np.random.default_rng(6), n_particles=20, coarse_layers=99, refine_sweeps=0)
+    assert everything_coarse[-1] == 0 and everything_coarse[:-1] == [1] * (len(everything_coarse) - 1)

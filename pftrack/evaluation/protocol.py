@@ -88,7 +88,8 @@ class ExperimentConfig:
     particles: int | None = None       # None: the tracker's defaults
     layers: int | None = None
     max_evals: int | None = None
-    apf_budgets: list = field(default_factory=lambda: [[50, 3], [100, 5], [300, 5], [600, 5]])
+    # apf: particles x layers (per stage for the partitioned search, in all for the flat one)
+    apf_budgets: list = field(default_factory=lambda: [[50, 1], [100, 2], [150, 2], [300, 2]])
     optimizer_budgets: list = field(default_factory=lambda: [100, 200, 600, 1200])
     speed_sequences: int = 3           # sequences of the speed–accuracy sweep (LD + DM)
     exclude_tuning: bool = True
@@ -319,11 +320,19 @@ def run_task(task: dict, db=None) -> dict:
                 "truth_joint_angles": _round(seq.truth[:, :10], 2),
                 "truth_virtual_angles": _round(seq.truth[:, 10:14], 2),
                 "results": results, "seconds": time.perf_counter() - t0}
-    s = replace(base, method=task["method"], dynamics="local", **task["budget"])
+    s = replace(base, method=task["method"], dynamics="local", **_search_budget(base, task["budget"]))
     r = _track_one(db_seq, seq, s, task["seed"], "deformable")
     return {"kind": "budget", "index": task["index"], "name": seq.name, "method": task["method"],
             "budget": task["budget"], "jae_deg": r["jae_deg"], "s_per_frame": r["s_per_frame"],
             "frames_until_failure": r["frames_until_failure"]}
+
+
+def _search_budget(base, budget: dict) -> dict:
+    """A budget's settings: for the partitioned search ``layers`` counts the layers of each stage."""
+    budget = dict(budget)
+    if base.search == "partitioned" and "layers" in budget:
+        budget["stage_layers"] = budget.pop("layers")
+    return budget
 
 
 # -- the run ---------------------------------------------------------------------------------
@@ -386,7 +395,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
 
     over = {k: v for k, v in (("particles", cfg.particles), ("layers", cfg.layers),
                               ("max_evals", cfg.max_evals)) if v is not None}
-    base = asdict(TrackerSettings(**over))
+    base = asdict(TrackerSettings(**_search_budget(TrackerSettings(), over)))
     conds = conditions()
     if cfg.conditions:
         conds = [c for c in conds if c["name"] in set(cfg.conditions)]

@@ -17,6 +17,14 @@ FIGURES = (("fig6ab_angles.png", "True vs estimated joint angles over time (Fig.
 
 
 
+def _apf_search(ts: dict) -> str:
+    """The particle search of a run's settings in words (runs before the partitioned search were flat)."""
+    if ts.get("search", "flat") == "partitioned":
+        return (f"partitioned search ({' → '.join(ts['stages'])}), {ts['particles']} particles × "
+                f"{ts['stage_layers']} layers per stage, {ts['refine_sweeps']} compass sweeps")
+    return f"{ts['particles']} particles × {ts['layers']} layers"
+
+
 def _weights(ts: dict) -> str:
     if ts.get("weights") is not None:
         return str(tuple(ts["weights"]))
@@ -104,7 +112,7 @@ def render_markdown(results: dict) -> str:
              f"- Each sequence tracked against the database {held} ({c['db_rows']} rows, "
              f"{c['db_sequences']} sequences before removal), from its true first two frames; "
              f"frames capped at {c['frames'] or 'the whole trial'}.",
-             f"- apf {ts['particles']} particles × {ts['layers']} layers; optimizer (Powell) at most "
+             f"- apf {_apf_search(ts)}; optimizer (Powell) at most "
              f"{ts['max_evals']} evaluations per frame; weights (a, b, c) {_weights(ts)}; {c['jobs']} worker process(es) "
              f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load).",
              "- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",

@@ -74,20 +74,24 @@ class Objective:
     weights: tuple[float, float, float] = DEFAULT_WEIGHTS
     robust_k: float | None = None
 
-    def terms(self, states) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(E_lik, E_static, E_dyn), each (P,)."""
+    def terms(self, states, level: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(E_lik, E_static, E_dyn), each (P,); ``level`` 1 scores E_lik on the half-resolution region."""
         s = np.atleast_2d(np.asarray(states, float))
         x = s[:, :N_JOINT_ANGLES]
-        e_lik = np.asarray(self.likelihood(s), float)
+        e_lik = np.asarray(self.likelihood(s, level=level) if level else self.likelihood(s), float)
         e_static = self.prior.energy(x)
         e_dyn = (self.dynamics.energy(x, self.x_prev, self.x_prev2) if self.dynamics is not None
                  else np.zeros(len(s)))
         return e_lik, e_static, e_dyn
 
-    def __call__(self, states) -> np.ndarray:
-        """O for each of the (P, 16) states: (P,); non-finite states get +inf."""
+    def __call__(self, states, level: int = 0) -> np.ndarray:
+        """O for each of the (P, 16) states: (P,); non-finite states get +inf.
+
+        ``level=1`` takes E_lik from the region down-sampled by 2 (the likelihood must
+        accept ``level``, as ``PoseScorer.score`` does): cheaper, on the same scale.
+        """
         a, b, c = self.weights
-        e_lik, e_static, e_dyn = self.terms(states)
+        e_lik, e_static, e_dyn = self.terms(states, level)
         if self.robust_k is not None:
             e_static, e_dyn = huber_energy(e_static, self.robust_k), huber_energy(e_dyn, self.robust_k)
         o = a * e_lik + b * e_static + c * e_dyn

@@ -153,7 +153,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        stages=DEFAULT_STAGES, ess_fraction: float = 0.5, shrink: float = 0.6,
                        min_std: np.ndarray | float = 0.05, extra: np.ndarray | None = None,
                        refine_sweeps: int = DEFAULT_REFINE_SWEEPS,
-                       partitions: dict | None = None, record: list | None = None) -> APFResult:
+                       partitions: dict | None = None, record: list | None = None,
+                       coarse_layers: int = 0) -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -173,6 +174,11 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     refine_sweeps : sweeps of :func:`compass_refine` on the best particle (0: none)
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
+    coarse_layers : int
+        The first this many layers (the proposal's counts as the first) are weighted by
+        ``objective(x, level=1)``, the likelihood on the half-resolution region; the
+        later ones, the best state and the refinement use the full resolution. At
+        least the last layer is always at full resolution.
 
     Returns
     -------
@@ -195,10 +201,20 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     if extra is not None:
         x[: len(extra)] = extra
     x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
-    e = _energies(objective, x)
+    n_layers = 1 + stage_layers * len(stages)
+    coarse_layers = min(int(coarse_layers), n_layers - 1)
+    layer = 0
+
+    def score(states):
+        # Energies of one layer at its resolution; only full-resolution ones can be the best.
+        coarse = layer < coarse_layers
+        e_l = _energies(lambda z: objective(z, level=1), states) if coarse else _energies(objective, states)
+        return e_l, (np.full(len(e_l), np.inf) if coarse else e_l)
+
+    e, e_fine = score(x)
     n_eval = len(x)
-    best_i = int(np.argmin(e))
-    best_x, best_e = x[best_i].copy(), float(e[best_i])
+    best_i = int(np.argmin(e_fine))
+    best_x, best_e = x[best_i].copy(), float(e_fine[best_i])
     betas, degenerate = [], False
     post_mean, post_std = _weighted_stats(x, _weights(e, ess_fraction * n_particles))
     for stage in stages:
@@ -221,11 +237,12 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
             x = x.copy()
             x[:, dofs] += rng.standard_normal((len(x), len(dofs))) @ chol.T
             x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
-            e = _energies(objective, x)
+            layer += 1
+            e, e_fine = score(x)
             n_eval += len(x)
-            i = int(np.argmin(e))
-            if e[i] < best_e:
-                best_x, best_e = x[i].copy(), float(e[i])
+            i = int(np.argmin(e_fine))
+            if e_fine[i] < best_e:
+                best_x, best_e = x[i].copy(), float(e_fine[i])
             if record is not None:
                 record.append(LayerRecord(stage, beta, best_e, best_x.copy(),
                                           np.sqrt(np.diag(chol @ chol.T)), n_eval))
