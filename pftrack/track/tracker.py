@@ -12,7 +12,12 @@ Per frame t, with the previous estimates and the prediction y_t:
 
 A frame whose energy is far above the track's running level, or whose search
 is degenerate (every particle invalid or all energies equal, or a non-finite
-optimum), is marked ``lost``; the tracker then re-initialises from the database
+optimum), or whose silhouette is far smaller than the running level (area or
+height: a limb lost to the segmentation), is first **coasted**: searched again
+with the static prior and the dynamics weighted up (``coast_gain``), so the pose
+follows the motion rather than the damaged silhouette, and marked ``coast``; for
+at most ``coast_frames`` frames in a row. A frame still lost after that is marked
+``lost``; the tracker then re-initialises from the database
 by the silhouette chunk alone and, if that explains the frame better, marks it
 ``reinit``. A frame with an empty silhouette is ``no_silhouette`` (no estimate,
 NaN state) and the track resumes from the last two estimates after it.
@@ -55,9 +60,12 @@ from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAU
 from .labels import TRACK_GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
+from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
+from .partitioned import DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, partitioned_search
 from .start import repair_start_pose
 
 METHODS = ("apf", "optimizer")
+SEARCHES = ("partitioned", "flat")
 DYNAMICS = ("local", "global")
 
 
@@ -70,8 +78,15 @@ class TrackerSettings:
     region_size: int = DEFAULT_REGION_SIZE
     alpha: float = DEFAULT_ALPHA
     weights: tuple[float, float, float] | None = None   # None: the body model kind's default
+    search: str = "partitioned"      # apf: anneal the body's parts in turn, or all 16 DOF at once ("flat")
     particles: int = DEFAULT_PARTICLES
-    layers: int = DEFAULT_LAYERS
+    layers: int = DEFAULT_LAYERS      # apf "flat": annealing layers
+    stage_layers: int = DEFAULT_STAGE_LAYERS    # apf "partitioned": layers per stage
+    stages: tuple[str, ...] = DEFAULT_STAGES
+    refine_sweeps: int = DEFAULT_REFINE_SWEEPS  # apf "partitioned": compass-search sweeps on the best particle
+    coarse_layers: int = 0            # apf "partitioned": first layers scored on the half-resolution region
+    # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
+    spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
     diffusion_shrink: float = DEFAULT_SHRINK
     prior_min_std: float = 3.0        # degrees added in quadrature to the static prior
@@ -90,14 +105,26 @@ class TrackerSettings:
     relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
     repair_start: bool = True         # check each limb of the start poses (start.repair_start_pose)
     reinit_labels: bool = True        # a re-initialised pose takes the labelling that continues the motion
+    coast_frames: int = 3             # a lost or incomplete frame is coasted, at most this many in a row; 0: never
+    coast_gain: float = 100.0         # coasting: E_static and E_dyn weighted up by this (100: about the prediction)
+    coast_area: float = 0.8           # a silhouette under this fraction of its running area ...
+    coast_height: float = 0.85        # ... or height (both over the predicted model's, lost_window good frames)
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise PftrackError(f"unknown search method {self.method!r} (choose {', '.join(METHODS)})")
+        if self.search not in SEARCHES:
+            raise PftrackError(f"unknown apf search {self.search!r} (choose {', '.join(SEARCHES)})")
         if self.dynamics not in DYNAMICS:
             raise PftrackError(f"unknown dynamics {self.dynamics!r} (choose {', '.join(DYNAMICS)})")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
+        if self.coast_frames < 0 or self.coast_gain < 1.0:
+            raise PftrackError(f"coasting needs coast_frames >= 0 and coast_gain >= 1, got "
+                               f"{self.coast_frames} and {self.coast_gain}")
+        if not (0.0 <= self.coast_area <= 1.0 and 0.0 <= self.coast_height <= 1.0):
+            raise PftrackError(f"coast_area and coast_height are fractions of the running level (0 to 1), got "
+                               f"{self.coast_area} and {self.coast_height}")
 
 
 @dataclass
@@ -109,7 +136,7 @@ class TrackResult:
     states : (F, 16) estimates [x, v, p] (NaN where unknown)
     spread : (F, 16) posterior standard deviation (apf), NaN for the optimizer
     energy : (F,) objective at the estimate
-    status : list of str, ``ok``, ``lost``, ``reinit`` or ``no_silhouette``
+    status : list of str, ``ok``, ``coast``, ``lost``, ``reinit`` or ``no_silhouette``
     seconds : (F,) wall time per frame
     joints : (F, 15, 2) joint positions of the estimates
     settings : dict
@@ -194,6 +221,8 @@ class Tracker:
         # Body size for the root proposal: 2.2 x leg length (thigh + shin), about the stature;
         # kept from the lengths so that any body model (with or without height_px) gives it.
         self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)
+        # Floor of the partitioned search's diffusion: 0.3 deg, 0.1 % of the stature (about a pixel's tenth).
+        self._diffusion_floor = np.r_[np.full(N_BONES, 0.3), np.full(N_DOF - N_BONES, 0.001 * self._height)]
 
     # -- the local models ------------------------------------------------------------------
 
@@ -246,15 +275,23 @@ class Tracker:
         cov = self._proposal_cov(model)
         step = np.sqrt(np.diag(cov))
         if s.method == "apf":
-            r = annealed_search(objective, x0, cov, rng, n_particles=s.particles, n_layers=s.layers,
-                                ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink, extra=x0[None])
+            if s.search == "partitioned":
+                r = partitioned_search(objective, x0, cov, rng, n_particles=s.particles,
+                                       stage_layers=s.stage_layers, stages=s.stages,
+                                       ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
+                                       min_std=self._diffusion_floor, extra=x0[None],
+                                       refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers)
+            else:
+                r = annealed_search(objective, x0, cov, rng, n_particles=s.particles, n_layers=s.layers,
+                                    ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink, extra=x0[None])
             state, energy = r.state, r.energy
             if s.refine_evals > 0 and np.isfinite(energy):
                 # The particles find the basin; a short local search reaches its floor, which the best
                 # of a finite sample in 16 dimensions does not (docs/results.md).
                 polished = optimize_map(objective, state, step, max_evals=s.refine_evals)
                 state, energy = polished.state, polished.energy
-            return state, energy, r.std, bool(r.degenerate or not np.isfinite(energy))
+            spread = calibrate_spread(r.std, s.spread_calibration)
+            return state, energy, spread, bool(r.degenerate or not np.isfinite(energy))
         r = optimize_map(objective, x0, step, max_evals=s.max_evals)
         return r.state, r.energy, np.full(N_DOF, np.nan), not np.isfinite(r.energy)
 
@@ -290,6 +327,8 @@ class Tracker:
         prediction = None
         ok_energies: deque[float] = deque(maxlen=s.lost_window)    # E_lik of the latest good frames
         repairs: list[dict] = []
+        sizes: deque[tuple[float, float]] = deque(maxlen=s.lost_window)   # of good frames: _mask_size
+        n_coast = 0                       # frames coasted in a row
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
@@ -318,6 +357,7 @@ class Tracker:
                 model_next = self._fit_dynamics(rows) if t == 1 else None
                 cache.set_pose(t, x[:N_BONES])
                 ok_energies.append(e_lik)
+                sizes.append(_mask_size(mask, self.body, x))
             else:
                 x1, x2 = states[last[-1]], states[last[-2]]
                 prediction = (model_next.predict(x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES])
@@ -339,7 +379,15 @@ class Tracker:
                 st = "ok"
                 level = np.median(ok_energies) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
-                if degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min)):
+                size = _mask_size(mask, self.body, x0)
+                bad = degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min))
+                short = _incomplete(size, sizes, s.coast_area, s.coast_height)
+                if (bad or short) and n_coast < s.coast_frames:                          # coast
+                    x_c, _, spread_c, degenerate_c = self._coast(lik, prior, model_t, x1, x2, x0, rng)
+                    if not degenerate_c:
+                        x, spread, st, n_coast = x_c, spread_c, "coast", n_coast + 1
+                        e = float(np.asarray(obj(x[None]))[0])
+                if bad and st != "coast":
                     st = "lost"
                     x_re, e_re, spread_re, degenerate_re = self._reinit(cache, t, x1, x0, lik, rng)
                     if s.reinit_labels:
@@ -348,8 +396,12 @@ class Tracker:
                         x, e, spread, st = x_re, e_re, spread_re, "reinit"
                         e_lik = float(np.asarray(lik(x[None]))[0])
                         model_next = self._fit_dynamics(self._region(cache, t, x[:N_BONES]))
-                if st != "lost":
+                if st in ("ok", "reinit"):
                     ok_energies.append(e_lik)
+                if st == "reinit" or not (bad or short):
+                    n_coast = 0
+                if st == "ok" and not short:
+                    sizes.append(size)
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
                 cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
             last = last[-1:] + [t]
@@ -371,6 +423,15 @@ class Tracker:
                            joints, settings=asdict(s) | {"seed": self.seed},
                            labels={"relabelled": relabelled, "start_repairs": repairs})
 
+    def _coast(self, lik, prior, model, x1, x2, x0, rng):
+        """Search a frame whose silhouette is not trusted: the static prior and the dynamics weighted
+        up by ``coast_gain`` (Gaussian, not Huber), so the pose follows the motion through it."""
+        s = self.settings
+        a, b, c = s.weights
+        obj = Objective(lik, prior, model, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES],
+                        (a, b * s.coast_gain, c * s.coast_gain), robust_k=None)
+        return self._search(obj, x0, model, rng)
+
     def _reinit(self, cache, t, x1, x0, lik, rng):
         """Re-initialise from the best silhouette-chunk match, searching with the static prior only."""
         s = self.settings
@@ -381,6 +442,34 @@ class Tracker:
         obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights,
                         robust_k=s.robust_k or None)
         return self._search(obj, start, None, rng)
+
+
+def _mask_size(mask: np.ndarray, body, state: np.ndarray) -> tuple[float, float]:
+    """The silhouette's area and height over those of the body model posed at ``state`` (the prediction).
+
+    Against the model rather than in pixels, so that the legs' overlap over the gait cycle, which
+    changes a side view's area by 15 %, changes both alike and leaves the ratio to a lost limb.
+    """
+    from ..body.score import polygons
+    from ..likelihood import rasterize
+
+    polys = polygons(body, state[None])[0]
+    if not np.isfinite(polys).all():
+        return np.nan, np.nan
+    model = rasterize(polys, mask.shape)
+    rows, model_rows = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(model.any(axis=1))
+    if not rows.size or not model_rows.size:
+        return np.nan, np.nan
+    return (float(np.count_nonzero(mask)) / float(np.count_nonzero(model)),
+            float(rows[-1] - rows[0] + 1) / float(model_rows[-1] - model_rows[0] + 1))
+
+
+def _incomplete(size: tuple[float, float], sizes, area_frac: float, height_frac: float) -> bool:
+    """Whether a silhouette is far smaller than the running level of the good frames (3 at least)."""
+    if len(sizes) < 3 or not np.isfinite(size).all():
+        return False
+    area, height = np.nanmedian(np.asarray(sizes), axis=0)
+    return size[0] < area_frac * area or size[1] < height_frac * height
 
 
 def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
