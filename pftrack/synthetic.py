@@ -196,7 +196,7 @@ TROUSERS_BGR = np.array([110.0, 75.0, 50.0])
 
 def cluttered_scene(n_frames: int = 118, fps: float = 30.0, seed: int = 0, height_px: float = 150.0,
                     pad: int = 24, n_rects: int = 5, drift: float = 0.12, noise: float = 4.0,
-                    rtl: bool = True) -> dict:
+                    rtl: bool = True, shadow: bool = False) -> dict:
     """A held-out gait-model walk as a two-tone textured figure in a cluttered, drifting scene.
 
     The figure (shirt above the hips, trousers below, each with a stripe texture)
@@ -215,13 +215,16 @@ def cluttered_scene(n_frames: int = 118, fps: float = 30.0, seed: int = 0, heigh
     drift : total relative change of the illumination over the sequence
     noise : sensor noise sigma, grey levels
     rtl : mirror the scene so the person walks right to left (frames, masks and joints)
+    shadow : add a cast shadow on the floor behind the feet (an ellipse of half the figure's width
+        and a tenth of its height, the scene darkened to 60 %, moving with the walker)
 
     Returns
     -------
     dict
         ``frames`` list of (H, W, 3) uint8 BGR images (height and width even, for the mp4v writer),
         ``masks`` (F, H, W) uint8 0/1 true silhouettes, ``joints`` (F, 15, 2) true joints in frame pixels
-        (of the frames as returned: mirrored when ``rtl``), ``rects`` list of (x0, y0, x1, y1, bgr).
+        (of the frames as returned: mirrored when ``rtl``), ``rects`` list of (x0, y0, x1, y1, bgr),
+        ``shadows`` (F, H, W) uint8 0/1 shadow pixels (zeros without ``shadow``).
     """
     masks, joints = _padded_walk(n_frames, fps, seed, height_px, pad, even=True)
     H, W = masks.shape[1:]
@@ -249,19 +252,29 @@ def cluttered_scene(n_frames: int = 118, fps: float = 30.0, seed: int = 0, heigh
         bg[y0:y1, x0:x0 + rw] = colour + rng.normal(0, 3, (y1 - y0, rw, 3))
     yy, xx = np.mgrid[0:H, 0:W]
     stripes = 12.0 * np.sin((xx + yy) / 3.0)[..., None]   # the clothes' texture, moving with nothing
-    frames = []
+    frames, shadows = [], np.zeros_like(masks)
     for k in range(n_frames):
         m = masks[k] > 0
         upper = m & (yy < joints[k, 0, 1])
         cloth = np.where(upper[..., None], SHIRT_BGR, TROUSERS_BGR) + stripes
         f = np.where(m[..., None], cloth, bg)
+        if shadow:
+            import cv2
+
+            ys, xs = np.nonzero(m)
+            half = int(0.25 * height_px)     # behind the walker (it walks toward +x before the mirroring)
+            cv2.ellipse(shadows[k], (int(xs.mean()) - half, int(ys.max()) - 3), (half, int(0.05 * height_px)),
+                        0, 0, 360, 1, -1)
+            shadows[k] &= (~m).astype(np.uint8)
+            f[shadows[k] > 0] *= 0.6
         gain = 1.0 + drift * (k / max(1, n_frames - 1) - 0.5)
         f = f * gain + rng.normal(0, noise, f.shape)
         frames.append(np.clip(f, 0, 255).astype(np.uint8))
     if rtl:
         frames = [np.ascontiguousarray(f[:, ::-1]) for f in frames]
         masks = np.ascontiguousarray(masks[:, :, ::-1])
+        shadows = np.ascontiguousarray(shadows[:, :, ::-1])
         joints = joints.copy()
         joints[..., 0] = W - 1 - joints[..., 0]
         rects = [(W - x1, y0, W - x0, y1, c) for x0, y0, x1, y1, c in rects]
-    return {"frames": frames, "masks": masks, "joints": joints, "rects": rects}
+    return {"frames": frames, "masks": masks, "joints": joints, "rects": rects, "shadows": shadows}

@@ -13,7 +13,7 @@ import pytest
 from pftrack.errors import PftrackError
 from pftrack.io.silhouettes import (ALIASES, BACKGROUND_MODELS, BackgroundSegmenter, MaskCleaner,
                                     SubtractorSegmenter, fill_holes, illumination_gain, local_contrast, mask_box,
-                                    median_background, person_components, resolve_method, silhouettes,
+                                    median_background, person_components, resolve_method, shadow_pixels, silhouettes,
                                     temporal_vote, voted)
 from pftrack.synthetic import TROUSERS_BGR, cluttered_scene, walking_scene
 
@@ -21,10 +21,11 @@ N = 20
 FPS = 15.0
 PAD = 24
 # Measured by `python tests/test_segmentation.py` (this file's scenes): smallest per-frame IoU median 0.86,
-# mog2 0.86, knn 0.85; with the shadow median 0.73, mog2 0.83, knn 0.84. The errors are mostly the JPEG
-# halo one or two pixels round the person.
+# mog2 0.86, knn 0.85; with the shadow median 0.83 (0.72 without its shadow cue), mog2 0.82, knn 0.82.
+# The errors are mostly the JPEG halo one or two pixels round the person.
 MIN_IOU = 0.8
-# The shadow's fraction called foreground (mean over frames), measured: median 1.00, mog2 0.13, knn 0.09.
+# The shadow's fraction called foreground (mean over frames), measured: median 0.13 (1.00 without its shadow
+# cue), mog2 0.13, knn 0.09.
 MAX_SHADOW_FG = 0.2
 
 
@@ -63,18 +64,33 @@ def test_background_models_match_rendered_masks(scene, method):
     assert min(ious) >= MIN_IOU, (method, np.round(ious, 3))
 
 
-def test_shadows_are_background_for_mog2_and_knn(shadow_scene):
+def test_shadows_are_background_for_every_model(shadow_scene):
     frames, truth, shadows = shadow_scene
     frac = {}
     for method in BACKGROUND_MODELS:
         masks = list(silhouettes(frames, method)[1])
         frac[method] = float(np.mean([m[s > 0].mean() for m, s in zip(masks, shadows)]))
-        if method != "median":
-            ious = [iou(m, t) for m, t in zip(masks, truth)]
-            assert min(ious) >= MIN_IOU, (method, np.round(ious, 3))
-    # The median model has no notion of shadow: it keeps the shadow, so the check can fail.
-    assert frac["median"] > 0.9, frac
-    assert frac["mog2"] < MAX_SHADOW_FG and frac["knn"] < MAX_SHADOW_FG, frac
+        ious = [iou(m, t) for m, t in zip(masks, truth)]
+        assert min(ious) >= MIN_IOU, (method, np.round(ious, 3))
+    assert max(frac.values()) < MAX_SHADOW_FG, frac
+    # Without its shadow cue the median model keeps the shadow, so the check can fail.
+    masks = list(silhouettes(frames, "median", shadows=False)[1])
+    assert np.mean([m[s > 0].mean() for m, s in zip(masks, shadows)]) > 0.9
+
+
+def test_shadow_pixels_are_the_background_dimmed_not_recoloured():
+    bg = np.full((40, 80, 3), (150, 120, 100), np.uint8)
+    img = bg.copy()
+    img[5:15, 5:15] = (90, 72, 60)          # every channel x 0.6: a shadow
+    img[5:15, 25:35] = (135, 60, 30)        # darker, but x 0.9, 0.5, 0.3: another colour
+    img[5:15, 45:55] = (30, 24, 20)         # x 0.2: too dark for a shadow (a black object)
+    img[5:15, 65:75] = (75, 72, 60)         # x 0.5, 0.6, 0.6: dimmed, hue nearly kept
+    sh = shadow_pixels(img, bg)
+    assert sh[5:15, 5:15].all() and sh[5:15, 65:75].all()
+    assert not sh[5:15, 25:35].any() and not sh[5:15, 45:55].any()
+    assert not sh[20:, :].any()              # the background itself is no shadow (ratio 1)
+    assert not shadow_pixels(img, bg, gain=0.6)[5:15, 5:15].any()   # the light dimmed to 0.6: ratio 1 there
+    assert not shadow_pixels(img[..., 0], bg[..., 0]).any()   # grey frames: no colour, no cue
 
 
 def test_shadow_label_is_not_foreground():

@@ -343,6 +343,27 @@ def grow_bins(worn: np.ndarray, channels: int) -> np.ndarray:
     return out.reshape(-1)
 
 
+# The shadow cue of the median model: a foreground pixel whose colour is the background's darkened
+# (each channel's ratio to the background, scaled to the frame's light, between SHADOW_RATIO, and the
+# three ratios within SHADOW_CHROMA of each other: a cast shadow dims the light, not the hue; Cucchiara
+# et al. 2003 in RGB) is background. Chosen on tests/test_segmentation.py's shadow scene (ratio 0.6).
+SHADOW_RATIO = (0.35, 0.9)
+SHADOW_CHROMA = 0.12
+
+
+def shadow_pixels(img: np.ndarray, background: np.ndarray, gain: np.ndarray | float = 1.0) -> np.ndarray:
+    """0/1 pixels of a colour frame that look like the background under a cast shadow (see SHADOW_RATIO)."""
+    if img.ndim != 3:
+        return np.zeros(img.shape[:2], np.uint8)
+    b = np.asarray(gain, np.float32) * background.astype(np.float32)
+    ratio = img.astype(np.float32) / np.maximum(b, 1.0)
+    level = ratio.mean(axis=2)
+    spread = ratio.max(axis=2) - ratio.min(axis=2)
+    lit = b.min(axis=2) > 20.0                    # a dark background gives no reliable ratio
+    return ((level >= SHADOW_RATIO[0]) & (level <= SHADOW_RATIO[1]) & (spread <= SHADOW_CHROMA)
+            & lit).astype(np.uint8)
+
+
 class BackgroundSegmenter:
     """Foreground masks of frames against a fixed (median) background image.
 
@@ -351,16 +372,18 @@ class BackgroundSegmenter:
     (:func:`local_contrast`) and the background there has a colour of the person's
     palette (learnt from the pixels found by colour, frame after frame): clothes of
     the background's colour but with a texture (stripes, folds) crossing a flat
-    patch are lost by the colour alone. Call it on a sequence's frames in order.
+    patch are lost by the colour alone. With ``shadows``, foreground by colour that is the
+    background darkened (:func:`shadow_pixels`) is background. Call it on a sequence's frames in order.
     """
 
     def __init__(self, background: np.ndarray, min_threshold: float = 25.0, k: float = 4.0,
-                 min_area: float = 0.002, texture: bool = True):
+                 min_area: float = 0.002, texture: bool = True, shadows: bool = True):
         self.background = background.astype(np.int16)
         self.min_threshold = min_threshold
         self.k = k
         self.clean = MaskCleaner(background.shape, min_area)
         self.texture = local_contrast(background) if texture else None
+        self.shadows = shadows
         self._background_bins = colour_bins(background)
         self._palette: np.ndarray | None = None
         self._erode = np.ones((TEXTURE_WINDOW, TEXTURE_WINDOW), np.uint8)
@@ -371,6 +394,8 @@ class BackgroundSegmenter:
         d = _difference(img, self.background, gain)
         noise = 1.4826 * float(np.median(d)) + 1.0
         fg = (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
+        if self.shadows:
+            fg &= 1 - shadow_pixels(img, self.background, gain)
         if self.texture is None:
             return fg
         dt = np.abs(local_contrast(img) - float(np.mean(gain)) * self.texture)
@@ -421,7 +446,7 @@ class SubtractorSegmenter:
         self.kind = kind
         self.learning_rate = float(learning_rate)
         self.clean = MaskCleaner(background.shape, min_area)
-        median = BackgroundSegmenter(background, min_threshold=BLANK_THRESHOLD)
+        median = BackgroundSegmenter(background, min_threshold=BLANK_THRESHOLD, shadows=False)
         grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * self.clean.close_k.shape[0] - 1,) * 2)
         bg = background
         for img in training:
@@ -448,7 +473,8 @@ def resolve_method(source, method: str = "auto") -> str:
 
 
 def silhouettes(source, method: str = "auto", n_background: int = 25,
-                progress: Progress | None = None, vote: bool = False) -> tuple[str, Iterator[np.ndarray]]:
+                progress: Progress | None = None, vote: bool = False,
+                shadows: bool = True) -> tuple[str, Iterator[np.ndarray]]:
     """The kind of segmentation used (``binary`` or ``background``) and the masks of ``source``.
 
     Parameters
@@ -468,6 +494,9 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
         0.90 to 0.88 (the legs' positions before and after overlap outside the
         current legs), and on the cluttered scenes of docs/video_tracking.md (colour
         cue only) it did not help (mean IoU 0.80 either way).
+    shadows : bool
+        ``median``: a pixel that is the background darkened is background (:func:`shadow_pixels`);
+        ``mog2`` and ``knn`` have their own shadow label and ignore this.
 
     Returns
     -------
@@ -481,6 +510,7 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
         return "binary", (binarize(img) for img in source)
     picked = sample_frames(source, len(source), n_background, progress)
     bg = np.median(np.stack(picked), axis=0).astype(np.uint8)
-    seg = BackgroundSegmenter(bg) if method == "median" else SubtractorSegmenter(method, picked, bg)
+    seg = (BackgroundSegmenter(bg, shadows=shadows) if method == "median"
+           else SubtractorSegmenter(method, picked, bg))
     masks = (seg(img) for img in source)
     return "background", voted(masks) if vote else masks
