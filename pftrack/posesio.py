@@ -14,7 +14,7 @@ from .errors import ParseError
 from .fileio import read_text, write_text_atomic
 from .pose import BONES, JOINTS, N_BONES, forward_kinematics
 
-STATUSES = ("ok", "relabel", "lost", "reinit", "no_silhouette")
+STATUSES = ("ok", "relabel", "coast", "lost", "reinit", "no_silhouette")
 BASE_COLUMNS = (["frame", "time_s"] + [f"{b}_deg" for b in BONES]
                 + [f"{j}_{c}" for j in JOINTS for c in ("x", "y")])
 SPREAD_COLUMNS = [f"{b}_std_deg" for b in BONES] + ["root_x_std", "root_y_std"]

@@ -192,7 +192,8 @@ def _run(a) -> int:
     r = score(a.case, a.out)
     print(json.dumps(r) if a.json else
           f"{a.case.name}: {r['lost']} lost, {r['reinit']} reinit of {r['frames']} frames "
-          f"({100 * r['lost_or_reinit']:.1f} %), {r['coast']} coast; joint angle error {r['jae_deg']:.2f} deg as labelled, "
+          f"({100 * r['lost_or_reinit']:.1f} %), {r['coast']} coast; "
+          f"joint angle error {r['jae_deg']:.2f} deg as labelled, "
           f"{r['best_labelling_deg']:.2f} deg with the better labelling")
     return 0
 
