@@ -88,12 +88,10 @@ class RetrievalIndex:
         feats = np.ascontiguousarray(db.features, dtype=np.float32)
         starts = np.array([s.start for s in db.sequences], dtype=np.int64)[db.seq]
         f64 = feats.astype(np.float64)
-        rows = np.arange(len(db))
-        lagged = np.stack([pose_of_row[np.maximum(rows - j, starts)] for j in range(k)], axis=1)
-        chunk_poses, chunk_of_row = np.unique(lagged, axis=0, return_inverse=True)
-        return cls(np.cos(a), np.sin(a), pose_of_row.astype(np.int64).ravel(), feats,
-                   np.einsum("ij,ij->i", f64, f64), starts, k, block_features(feats),
-                   np.ascontiguousarray(chunk_poses, np.int64), chunk_of_row.astype(np.int64).ravel())
+        pose_of_row = pose_of_row.astype(np.int64).ravel()
+        chunk_of_row, chunk_poses = _distinct_chunks(pose_of_row, starts, k)
+        return cls(np.cos(a), np.sin(a), pose_of_row, feats, np.einsum("ij,ij->i", f64, f64), starts, k,
+                   block_features(feats), chunk_poses, chunk_of_row)
 
     def distinct_pose_distance(self, angles_deg: np.ndarray) -> np.ndarray:
         """Eq. (6) between one pose (10 joint angles, degrees) and every distinct database pose: (U,)."""
@@ -163,6 +161,25 @@ class RetrievalIndex:
         if m == 0 or m > self.k or len(pose_frames) > m:
             raise PftrackError(f"a query chunk needs 1..{self.k} silhouette frames and at most as "
                                f"many poses, got {len(feature_frames)} and {len(pose_frames)}")
+
+
+def _distinct_chunks(pose_of_row: np.ndarray, seq_start: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(chunk_of_row, chunk_poses): rows whose k-frame chunks hold the same distinct poses, lag by lag.
+
+    Refined one lag at a time (the pair (chunk so far, pose at the next lag) numbered by a
+    1-D np.unique), which is far quicker than np.unique over (N, k) rows at 120 fps (k = 24).
+    """
+    rows = np.arange(len(pose_of_row))
+    ids = pose_of_row
+    width = int(pose_of_row.max()) + 1
+    for j in range(1, k):
+        lag = pose_of_row[np.maximum(rows - j, seq_start)]
+        # ids < N and lag < width <= N, so the pair's number fits an int64 for any database.
+        _, ids = np.unique(ids * width + lag, return_inverse=True)
+        ids = ids.ravel()
+    _, first, chunk_of_row = np.unique(ids, return_index=True, return_inverse=True)
+    chunk_poses = np.stack([pose_of_row[np.maximum(first - j, seq_start[first])] for j in range(k)], axis=1)
+    return chunk_of_row.astype(np.int64).ravel(), np.ascontiguousarray(chunk_poses, np.int64)
 
 
 def _minmax(d: np.ndarray) -> np.ndarray:
