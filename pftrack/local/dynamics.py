@@ -204,22 +204,28 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
 def _cv_errors(U, V, fold, n_folds, lambdas, C0) -> list[float]:
     """Mean held-out squared error per angle of each lambda, by K-fold cross-validation.
 
-    The training Gram matrices of a fold are formed once for all lambdas and the
-    lambdas' systems solved in one batched call: the same products and the same
-    LAPACK solves as :func:`_solve` per (lambda, fold), without repeating the
-    column selection and the products seven times.
+    The training Gram matrices of a fold are formed once for all lambdas and all
+    (fold, lambda) systems solved in one batched call: the same products and the
+    same LAPACK solves as :func:`_solve` per (lambda, fold), without repeating the
+    column selection and the products for every lambda.
     """
     m2 = V.shape[0]
-    eye = np.eye(m2)
-    sq = np.zeros(len(lambdas))
+    lam_eye = lambdas[:, None, None] * np.eye(m2)
+    lam_c0 = lambdas[:, None, None] * C0
+    G = np.empty((n_folds, len(lambdas), m2, m2))
+    R = np.empty((n_folds, len(lambdas)) + C0.shape)
+    tests = []
     for f in range(n_folds):
-        tr, te = fold != f, fold == f
+        tr = fold != f
         Vtr, Utr = V[:, tr], U[:, tr]
-        G = (Vtr @ Vtr.T)[None] + lambdas[:, None, None] * eye
-        R = (Utr @ Vtr.T)[None] + lambdas[:, None, None] * C0
-        C = np.linalg.solve(G, R.transpose(0, 2, 1)).transpose(0, 2, 1)
+        G[f] = (Vtr @ Vtr.T)[None] + lam_eye
+        R[f] = (Utr @ Vtr.T)[None] + lam_c0
+        tests.append(fold == f)
+    C = np.linalg.solve(G, R.transpose(0, 1, 3, 2)).transpose(0, 1, 3, 2)
+    sq = np.zeros(len(lambdas))
+    for f, te in enumerate(tests):
         # All lambdas' held-out residuals in one stacked product (one gemm per lambda inside).
-        res = U[:, te][None] - C @ V[:, te]
+        res = U[:, te][None] - C[f] @ V[:, te]
         sq += (res * res).reshape(len(lambdas), -1).sum(axis=1)
     return [float(x) / U.size for x in sq]
 
