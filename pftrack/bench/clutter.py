@@ -96,18 +96,19 @@ def write_aligned(d: Path, seed: int = 41, shape: str = "f_slim", size: int = 12
             raise PftrackError(f"cannot write {d / f'{k:04d}.png'}")
 
 
-def figure(out: Path, frames: list[int], path: Path, height: int = 200) -> None:
+def figure(out: Path, frames: list[int], path: Path, height: int = 200, skeleton_on_mask: bool = False) -> None:
     """Frames of a track's overlay above the masks it tracked, cropped around the walker, as one PNG.
 
     ``out`` is the ``--out`` of ``pftrack track --overlay png --save-masks``; the crop is the box of
     the frame's tracked joints with a margin of half the body height, and each tile is scaled to
-    ``height`` pixels.
+    ``height`` pixels. With ``skeleton_on_mask`` the top row is the tracked skeleton drawn on the
+    mask dimmed (for binary inputs, where the overlay's white outline is drawn on a white silhouette).
     """
     import cv2
 
     from ..errors import PftrackError
     from ..posesio import read_poses_csv
-    from ..video.overlay import write_png
+    from ..video.overlay import draw_skeleton, write_png
 
     t = read_poses_csv(out / "poses.csv")
     tiles = []
@@ -119,6 +120,8 @@ def figure(out: Path, frames: list[int], path: Path, height: int = 200) -> None:
                                f"(track with --overlay png --save-masks)")
         mask = cv2.imread(str(masks[0]), cv2.IMREAD_GRAYSCALE)
         j = t.joints[k]
+        if skeleton_on_mask and np.isfinite(j).all():
+            over = draw_skeleton(cv2.cvtColor((mask > 0).astype(np.uint8) * 110, cv2.COLOR_GRAY2BGR), j)
         H, W = over.shape[:2]
         if np.isfinite(j).all():
             h = float(np.ptp(j[:, 1])) or H
@@ -156,6 +159,8 @@ def main(argv=None) -> int:
     f.add_argument("--frames", type=int, nargs="+", required=True)
     f.add_argument("--png", type=Path, required=True)
     f.add_argument("--height", type=int, default=200)
+    f.add_argument("--skeleton-on-mask", action="store_true",
+                   help="top row: the skeleton on the dimmed mask (binary inputs)")
     s = sub.add_parser("score", help="score one track against its video's truth")
     s.add_argument("case", type=Path, help="DIR/s<seed>")
     s.add_argument("out", type=Path, help="the --out of pftrack track")
@@ -186,7 +191,7 @@ def _run(a) -> int:
               + (f", shadow called foreground {r['shadow_foreground']:.2f}" if "shadow_foreground" in r else ""))
         return 0
     if a.cmd == "figure":
-        figure(a.out, a.frames, a.png, a.height)
+        figure(a.out, a.frames, a.png, a.height, a.skeleton_on_mask)
         print(a.png)
         return 0
     r = score(a.case, a.out)
