@@ -108,7 +108,8 @@ def figure(out: Path, frames: list[int], path: Path, height: int = 200, skeleton
 
     from ..errors import PftrackError
     from ..posesio import read_poses_csv
-    from ..video.overlay import draw_skeleton, write_png
+    from ..fileio import atomic_path
+    from ..video.overlay import draw_skeleton
 
     t = read_poses_csv(out / "poses.csv")
     tiles = []
@@ -135,7 +136,11 @@ def figure(out: Path, frames: list[int], path: Path, height: int = 200, skeleton
                            interpolation=cv2.INTER_NEAREST if scale >= 1 else cv2.INTER_AREA) for p in pair]
         tiles.append(np.vstack(pair))
         tiles.append(np.full((2 * height, 4, 3), 255, np.uint8))
-    write_png(path, np.hstack(tiles[:-1]))
+    ok, buf = cv2.imencode(".png", np.hstack(tiles[:-1]), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:
+        raise PftrackError(f"cannot encode {path}")
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(buf.tobytes())
 
 
 def main(argv=None) -> int:
