@@ -207,7 +207,27 @@ def _row_sq(grow, n, v, zn, zd, pr, npr, d2, mark, hk, pg):
 
 
 @numba.njit(cache=True, nogil=True)
-def _row_sq16(grow, c0, c1, d16, kv, kh, px):
+def _window_nonempty(grow, q, c0, c1, W):
+    """1 if parabola ``q`` of the row can be the strict minimum somewhere but at ``q`` itself (``_row_sq16``), else 0.
+
+    The scalar form of ``_row_sq16``'s window test, with the neighbours outside
+    ``c0..c1`` (not read) imposing nothing.
+    """
+    gq = np.int64(grow[q])
+    h = gq * gq
+    a = 0
+    b = W - 1
+    if q > c0:
+        gl = np.int64(grow[q - 1])
+        a = max(a, q - ((gl * gl - h) >> 1))
+    if q < c1:
+        gr = np.int64(grow[q + 1])
+        b = min(b, q - ((h - gr * gr - 2) >> 1) - 1)
+    return np.uint8((a < b) | ((a == b) & (a != q)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_sq16(grow, c0, c1, d16, kv, kh, keep, px):
     """Squared distances of one row into ``d16`` (W,) int16: window-pruned brute force.
 
     The alternative to the envelope (``_envelope`` + ``_row_sq``) for grids
@@ -232,32 +252,51 @@ def _row_sq16(grow, c0, c1, d16, kv, kh, px):
     Columns of the box without silhouette (``g >= H + W``) always have an empty
     window; columns outside ``c0..c1`` are not read.
 
-    ``kv``, ``kh`` (>= c1 - c0 + 5,) int16 scratch; ``px`` (>= W,) int16 holds
+    ``kv``, ``kh`` (>= c1 - c0 + 5,) int16 and ``keep`` (>= W,) uint8 are
+    scratch; ``px`` (>= W,) int16 holds
     ``0, 1, 2, ...``. Needs ``(H-1)^2 + (W-1)^2 <= SQ16_MAX``: then no sum
     below overflows (``|p - q| <= W - 1``, ``g(q) <= H - 1`` for a kept column).
     """
     W = d16.shape[0]
     top = np.int16(SQ16_MAX)
+    top32 = np.int32(SQ16_MAX)
     for p in range(W):
         d16[p] = top
+    # Row views indexed from 0 and int32 arithmetic let LLVM vectorise the two
+    # loops below (the values fit: g <= 2 H + W even in empty box columns).
+    gb = grow[c0:c1 + 1]
+    db = d16[c0:c1 + 1]
+    for i in range(c1 - c0 + 1):
+        gq = gb[i]
+        db[i] = np.int16(min(gq * gq, top32))  # g(q)^2: exact for a pixel whose own parabola wins
+    n = c1 - c0 - 1
+    if n > 0:
+        gm = grow[c0:c1 - 1]
+        gc = grow[c0 + 1:c1]
+        gp = grow[c0 + 2:c1 + 1]
+        kq = keep[c0 + 1:c1]
+        wm = np.int32(W - 1)
+        one = np.int32(1)
+        two = np.int32(2)
+        zero = np.int32(0)
+        base = np.int32(c0 + 1)
+        for i in range(n):
+            q = np.int32(i) + base
+            h = gc[i] * gc[i]
+            gl = gm[i]
+            gr = gp[i]
+            a = max(q - ((gl * gl - h) >> one), zero)  # q + ceil(dl / 2); >> 1 is floor(/ 2) for negatives too
+            b = min(q - ((h - gr * gr - two) >> one) - one, wm)
+            kq[i] = np.uint8((a < b) | ((a == b) & (a != q)))
+    # The box's edge columns have a neighbour on one side only.
+    keep[c0] = _window_nonempty(grow, c0, c0, c1, W)
+    keep[c1] = _window_nonempty(grow, c1, c0, c1, W)
     nk = 0
     for q in range(c0, c1 + 1):
-        gq = np.int64(grow[q])
-        h = gq * gq
-        a = 0
-        b = W - 1
-        if q > c0:
-            gl = np.int64(grow[q - 1])
-            a = max(a, q - ((gl * gl - h) >> 1))  # q + ceil(dl / 2); >> 1 is floor(/ 2) for negatives too
-        if q < c1:
-            gr = np.int64(grow[q + 1])
-            b = min(b, q - ((h - gr * gr - 2) >> 1) - 1)
-        hh = np.int16(min(h, SQ16_MAX))
-        d16[q] = min(d16[q], hh)
         # Branch-free compaction: always write, advance only for a useful window.
         kv[nk] = np.int16(q)
-        kh[nk] = hh
-        nk += (a < b) | ((a == b) & (a != q))
+        kh[nk] = d16[q]
+        nk += keep[q]
     if nk == 0:
         return
     # Pad to a multiple of 4 with the last parabola (min is idempotent) so each
@@ -289,7 +328,7 @@ def _row_sq16(grow, c0, c1, d16, kv, kh, px):
 
 
 @numba.njit(cache=True, nogil=True)
-def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, d16, kv, kh, px, out):
+def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, d16, kv, kh, keep, px, out):
     """Euclidean distance of each pixel of ``mask`` to its nearest nonzero pixel.
 
     ``out`` (H, W) float64; all ``inf`` when the mask is empty. Rows go through
@@ -305,7 +344,7 @@ def _edt_kernel(mask, g, cols, v, zn, zd, pr, d2, mark, hk, pg, d16, kv, kh, px,
     for y in range(H):
         grow = g[y]
         if small:
-            _row_sq16(grow, 0, W - 1, d16, kv, kh, px)
+            _row_sq16(grow, 0, W - 1, d16, kv, kh, keep, px)
             for p in range(W):
                 out[y, p] = math.sqrt(d16[p])
         else:

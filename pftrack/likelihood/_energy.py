@@ -18,7 +18,8 @@ from ._raster import _rasterize_union, _vertices_ok
 
 
 @numba.njit(cache=True, nogil=True)
-def _energy_one(polys, ci, sqrt_tab, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, mark, hk, pg, d16, kv, kh, px):
+def _energy_one(polys, ci, sqrt_tab, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, mark, hk, pg, d16, kv, kh, keep,
+                px):
     """Mean squared DT difference of one pose (M, K, 2) against the observed DT ``ci`` (H, W).
 
     Returns ``-1.0`` when the model sets no pixel of the grid (the caller
@@ -38,7 +39,7 @@ def _energy_one(polys, ci, sqrt_tab, mask, g, cnt, xs, ws, cols, v, zn, zd, pr, 
     acc = 0.0
     if (H - 1) * (H - 1) + (W - 1) * (W - 1) <= SQ16_MAX:
         for y in range(H):
-            _row_sq16(g[y], c0, c1, d16, kv, kh, px)
+            _row_sq16(g[y], c0, c1, d16, kv, kh, keep, px)
             cirow = ci[y]
             for p in range(W):
                 e = sqrt_tab[d16[p]] - cirow[p]
@@ -70,7 +71,7 @@ def _map_vertices(polys, sc, off, out):
 
 @numba.njit(parallel=True, cache=True)
 def _score_kernel(polys, sc, off, escale, ci, sqrt_tab, limit, invalid, masks, gs, cnts, xss, wss, colss,
-                  vs, zns, zds, prs, marks, hks, pgs, d16s, kvs, khs, px, tps, out):
+                  vs, zns, zds, prs, marks, hks, pgs, d16s, kvs, khs, keeps, px, tps, out):
     """Energies of P poses ``polys`` (P, M, K, 2) into ``out`` (P,).
 
     Vertices are checked against ``limit`` in the coordinates given, then
@@ -97,5 +98,6 @@ def _score_kernel(polys, sc, off, escale, ci, sqrt_tab, limit, invalid, masks, g
             _map_vertices(p, sc, off, tps[t])
             p = tps[t]
         e = _energy_one(p, ci, sqrt_tab, masks[t, :H], gs[t, :H], cnts[t], xss[t], wss[t], colss[t], vs[t],
-                        zns[t], zds[t], prs[t], marks[t, :W + 1], hks[t], pgs[t], d16s[t, :W], kvs[t], khs[t], px)
+                        zns[t], zds[t], prs[t], marks[t, :W + 1], hks[t], pgs[t], d16s[t, :W], kvs[t], khs[t],
+                        keeps[t], px)
         out[i] = invalid if e < 0.0 else e * escale

@@ -92,6 +92,7 @@ class _Scratch:
         self.d16 = np.zeros((n, wp), np.int16)
         self.kv = np.zeros((n, wp), np.int16)
         self.kh = np.zeros((n, wp), np.int16)
+        self.keep = np.zeros((n, wp), np.uint8)
         self.px = np.arange(min(wp, 32767), dtype=np.int16)  # only read on grids narrower than 182 px
 
     def vertex_buffer(self, m: int, k: int) -> np.ndarray:
@@ -152,7 +153,7 @@ def distance_transform(mask) -> np.ndarray:
     out = np.empty((h, w), np.float64)
     s = _Scratch(1, (h, w), 3)
     _edt_kernel(m, s.g[0, :h], s.cols[0], s.v[0], s.zn[0], s.zd[0], s.pr[0], s.d2[0, :w], s.mark[0, :w + 1], s.hk[0],
-                s.pg[0], s.d16[0, :w], s.kv[0], s.kh[0], s.px, out)
+                s.pg[0], s.d16[0, :w], s.kv[0], s.kh[0], s.keep[0], s.px, out)
     return out
 
 
@@ -281,7 +282,7 @@ class SilhouetteLikelihood:
         s = self._buffers(a.shape[1], a.shape[2])
         _score_kernel(a, sc, off, escale, self.observed_dt, self._sqrt_tab, COORD_LIMIT, invalid, s.mask, s.g,
                       s.cnt, s.xs, s.ws, s.cols, s.v, s.zn, s.zd, s.pr, s.mark, s.hk, s.pg, s.d16, s.kv, s.kh,
-                      s.px, s.tp, out)
+                      s.keep, s.px, s.tp, out)
         return out
 
     def score(self, polys, level: int = 0) -> np.ndarray:
