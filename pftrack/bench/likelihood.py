@@ -165,7 +165,11 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         ``region`` (H, W), ``particles``, ``threads``, rates ``numba_parallel``,
         ``numba_1thread``, ``opencv_loop`` (particles/s), the ratios
         ``parallel_over_opencv`` and ``parallel_over_1thread``, the best run of
-        each (``best``), every run's rate (``runs``), and the machine.
+        each (``best``), every run's rate (``runs``), the calling thread's CPU
+        time per particle of (b) and (c) (``cpu_us_per_particle``, timed in
+        extra interleaved runs) and its ratio ``cpu_opencv_over_1thread``
+        (robust to other processes' load, which wall-clock rates are not), and
+        the machine.
     """
     import cv2
     import numba
@@ -187,6 +191,13 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         fn()
         return particles / (time.perf_counter() - t0)
 
+    def cpu_timed(fn):
+        # CPU time of the calling thread: (b) and (c) run on it alone, and unlike
+        # wall time it does not count the waits of a machine loaded by others.
+        t0 = time.thread_time()
+        fn()
+        return (time.thread_time() - t0) / particles * 1e6
+
     def numba_threads(n):
         def run():
             numba.set_num_threads(n)
@@ -197,11 +208,15 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         return run
 
     runs = {"numba_parallel": [], "numba_1thread": [], "opencv_loop": []}
+    cpu = {"numba_1thread": [], "opencv_loop": []}
     for _ in range(repeats):
         runs["numba_parallel"].append(timed(numba_threads(n_threads)))
         runs["numba_1thread"].append(timed(numba_threads(1)))
         runs["opencv_loop"].append(timed(lambda: _opencv_loop(ci32, polys)))
+        cpu["numba_1thread"].append(cpu_timed(numba_threads(1)))
+        cpu["opencv_loop"].append(cpu_timed(lambda: _opencv_loop(ci32, polys)))
     rates = {k: statistics.median(v) for k, v in runs.items()}
+    cpu_us = {k: statistics.median(v) for k, v in cpu.items()}
     e_numba = lik.score(polys)
     e_cv = _opencv_loop(ci32, polys)
     ok = np.isfinite(e_cv) & (e_numba < lik.invalid_energy)
@@ -215,6 +230,8 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         "parallel_over_opencv": rates["numba_parallel"] / rates["opencv_loop"],
         "parallel_over_1thread": rates["numba_parallel"] / rates["numba_1thread"],
         "best": {k: max(v) for k, v in runs.items()},
+        "cpu_us_per_particle": cpu_us,
+        "cpu_opencv_over_1thread": cpu_us["opencv_loop"] / cpu_us["numba_1thread"],
         "runs": runs,
         "median_rel_energy_diff_vs_opencv": float(np.median(np.abs(e_numba[ok] - e_cv[ok])
                                                             / np.maximum(e_cv[ok], 1e-12))),
@@ -235,6 +252,8 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         best = result["best"]
         print(f"  best runs: a {best['numba_parallel']:.0f}, b {best['numba_1thread']:.0f}, "
               f"c {best['opencv_loop']:.0f} particles/s")
+        print(f"  CPU time of the calling thread, median of {repeats}: (b) {cpu_us['numba_1thread']:.1f} us, "
+              f"(c) {cpu_us['opencv_loop']:.1f} us per particle, c/b = {result['cpu_opencv_over_1thread']:.2f}")
         print(f"  energies (a) vs (c): median relative difference "
               f"{result['median_rel_energy_diff_vs_opencv']:.3f} (boundary-pixel coverage rules differ)")
     return result
