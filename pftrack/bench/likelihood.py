@@ -362,8 +362,77 @@ def run_coarse_benchmark(frames: int = 12, particles: int = 600, repeats: int = 
     return result
 
 
+def run_setup_benchmark(frames: int = 30, frame_shape=(480, 640), particles: int = 300, seed: int = 0,
+                        verbose: bool = True) -> dict:
+    """Per-frame scorer set-up (region, resampling, observed DT) as a tracker does it, new path against the old one.
+
+    A held-out gait-model walk (200 px tall, 30 fps) is pasted into frames of
+    ``frame_shape``. Per frame, in turn: (new) ``PoseScorer(mask, body)``, i.e.
+    ``roi_coverage`` (numba bounding box and sparse area resampling) and
+    ``SilhouetteLikelihood``; (old) the same region by the dense overlap
+    matrices in NumPy (``reference_area_cover``, BLAS matrix products, the
+    former ``make_roi``) and ``SilhouetteLikelihood``; then ``particles``
+    states scored on all threads, as the tracker's search does between two
+    set-ups (this is what made BLAS's threads and numba's compete). The region
+    masks of both paths are checked equal.
+
+    Returns
+    -------
+    dict
+        Median and mean milliseconds per frame of ``new`` and ``old``, their ratio, and the settings.
+    """
+    from ..body.score import PoseScorer
+    from ..evaluation.sequences import render_validation_sequence
+    from ..gait.model import load_default_gait_model
+    from ..gait.sample import sample_walk
+    from ..likelihood import SilhouetteLikelihood, cover_to_mask
+    from ..likelihood.reference import reference_area_cover
+    from ..likelihood.roi import DEFAULT_HEIGHT, DEFAULT_MARGIN, roi_coverage
+    from ..render.shapes import holdout_shape
+
+    walk = sample_walk(load_default_gait_model(), frames, 30.0, np.random.default_rng([seed, 7]))
+    seq = render_validation_sequence(walk, holdout_shape(), 30.0, height_px=200)
+    body = seq.bodies["deformable"]
+    h, w = seq.masks.shape[1:]
+    H, W = max(frame_shape[0], h + 20), max(frame_shape[1], w + 20)
+    masks = np.zeros((frames, H, W), np.uint8)
+    y0, x0 = (H - h) // 2, (W - w) // 2
+    masks[:, y0:y0 + h, x0:x0 + w] = seq.masks > 0
+    rng = np.random.default_rng(seed)
+    new_ms, old_ms = [], []
+    PoseScorer(masks[0], body).score(seq.truth[:2])  # compile / load the kernels outside the timings
+    for t in range(frames):
+        t0 = time.perf_counter()
+        sc = PoseScorer(masks[t], body)
+        t1 = time.perf_counter()
+        roi, cover = roi_coverage(masks[t])  # (not timed) the region's placement, for the old path's grid
+        t2 = time.perf_counter()
+        step = 1.0 / roi.scale
+        dense = reference_area_cover(masks[t], roi.offset[1] - 0.5 * step, roi.offset[0] - 0.5 * step, step,
+                                     roi.shape)
+        old = SilhouetteLikelihood(cover_to_mask(dense), roi=roi)
+        t3 = time.perf_counter()
+        if not np.array_equal(old.observed, sc.likelihood.observed):
+            raise AssertionError(f"frame {t}: the dense and the numba region masks differ")
+        new_ms.append((t1 - t0) * 1e3)
+        old_ms.append((t3 - t2) * 1e3)
+        sc.score(seq.truth[t] + rng.normal(0, 3.0, (particles, 16)))
+    res = {"frames": frames, "frame_shape": [H, W], "particles_between": particles,
+           "new_ms_median": statistics.median(new_ms), "old_ms_median": statistics.median(old_ms),
+           "new_ms_mean": float(np.mean(new_ms)), "old_ms_mean": float(np.mean(old_ms)),
+           "height": DEFAULT_HEIGHT, "margin": DEFAULT_MARGIN}
+    res["old_over_new"] = res["old_ms_median"] / res["new_ms_median"]
+    if verbose:
+        print(f"scorer set-up per frame ({frames} frames of {H} x {W}, {particles} particles scored between):")
+        print(f"  new (numba region + SilhouetteLikelihood): median {res['new_ms_median']:.2f} ms, "
+              f"mean {res['new_ms_mean']:.2f} ms")
+        print(f"  old (dense BLAS region + SilhouetteLikelihood): median {res['old_ms_median']:.2f} ms, "
+              f"mean {res['old_ms_mean']:.2f} ms   old/new = {res['old_over_new']:.1f}")
+    return res
+
+
 def main(argv=None) -> dict:
-    """``pftrack bench likelihood [--particles N] [--repeats R] [--coarse] [--json]``."""
+    """``pftrack bench likelihood [--particles N] [--repeats R] [--coarse | --setup] [--frames F] [--json]``."""
     ap = argparse.ArgumentParser(prog="pftrack bench likelihood", description=__doc__.splitlines()[0])
     ap.add_argument("--particles", type=int, default=None,
                     help="particles per timed run (default 2000), or per cloud with --coarse (default 600)")
@@ -371,11 +440,15 @@ def main(argv=None) -> dict:
     ap.add_argument("--coarse", action="store_true",
                     help="rank agreement and speed of the half-resolution level against the full one "
                          "(run_coarse_benchmark)")
-    ap.add_argument("--frames", type=int, default=12, help="frames of the rendered walk (--coarse)")
+    ap.add_argument("--setup", action="store_true",
+                    help="per-frame scorer set-up cost, new path against the former dense one (run_setup_benchmark)")
+    ap.add_argument("--frames", type=int, default=None, help="frames of the rendered walk (--coarse 12, --setup 30)")
     ap.add_argument("--json", action="store_true", help="print the result as JSON instead of a report")
     args = ap.parse_args(argv)
-    if args.coarse:
-        res = run_coarse_benchmark(args.frames, args.particles or 600, args.repeats, verbose=not args.json)
+    if args.setup:
+        res = run_setup_benchmark(args.frames or 30, particles=args.particles or 300, verbose=not args.json)
+    elif args.coarse:
+        res = run_coarse_benchmark(args.frames or 12, args.particles or 600, args.repeats, verbose=not args.json)
     else:
         res = run_likelihood_benchmark(args.particles or 2000, args.repeats, verbose=not args.json)
     if args.json:
