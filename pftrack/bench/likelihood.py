@@ -248,7 +248,7 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         print(f"  (b) numba kernel, 1 thread  : {rates['numba_1thread']:10.0f} particles/s")
         print(f"  (c) OpenCV + NumPy loop     : {rates['opencv_loop']:10.0f} particles/s")
         print(f"  a/c = {result['parallel_over_opencv']:.1f}   a/b = {result['parallel_over_1thread']:.2f}"
-              f"   (targets: a >= 10000/s, a/c >= 5, a/b >= 1.7)")
+              f"   (issue 13's targets: a >= 40000/s, a/c >= 7, a/b >= 1.8)")
         best = result["best"]
         print(f"  best runs: a {best['numba_parallel']:.0f}, b {best['numba_1thread']:.0f}, "
               f"c {best['opencv_loop']:.0f} particles/s")
