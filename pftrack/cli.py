@@ -196,11 +196,11 @@ def cmd_track(args) -> int:
     from .progress import for_cli
     from .video import Interrupted, TrackOptions, track_inputs
 
-    kw = {"method": args.method, "dynamics": args.dynamics}
+    kw = {"method": args.method, "dynamics": args.dynamics, "search": args.search}
     if args.particles is not None:
         kw["particles"] = args.particles
     if args.layers is not None:
-        kw["layers"] = args.layers
+        kw["stage_layers" if args.search == "partitioned" else "layers"] = args.layers
     if args.refine_evals:
         kw["refine_evals"] = args.refine_evals
     TrackerSettings(**kw)                                  # refuse bad settings before any input
@@ -599,8 +599,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local AR(2) per frame or one global AR(2) (default local)")
     t.add_argument("--model", choices=("deformable", "cardboard"),
                    help="body model kind; must match BODY.json (default: the file's kind)")
+    t.add_argument("--search", choices=("partitioned", "flat"), default="partitioned",
+                   help="apf: anneal trunk, legs, arms in turn, or all 16 DOF at once (default partitioned)")
     t.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
-    t.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")
+    t.add_argument("--layers", type=_positive_int, metavar="L",
+                   help="apf: annealing layers (per stage for the partitioned search)")
     t.add_argument("--refine-evals", type=_positive_int, metavar="E",
                    help="apf: polish the best particle with E Powell evaluations per frame (default off; "
                         "docs/results.md measures it)")

@@ -21,6 +21,10 @@ from dataclasses import replace
 import numpy as np
 
 
+_MIRROR = {2: 4, 3: 5, 6: 8, 7: 9}        # l_thigh -> r_thigh, ... (bone order of DESIGN.md)
+_MIRROR_INV = {v: k for k, v in _MIRROR.items()}
+
+
 def run_calibration(mocap, db_path: str, holdout: str = "subject", frames: int = 0, out=print) -> dict:
     """Per joint angle: the fitted (a, b) and the coverage on the tuning tracks before and after."""
     from ..angles import wrap_deg
@@ -44,7 +48,13 @@ def run_calibration(mocap, db_path: str, holdout: str = "subject", frames: int =
         sigmas.append(res.spread[2:, :N_JOINT_ANGLES])
         out(f"tracked {seq.name}: {n} frames")
     err, sig = np.concatenate(errs), np.concatenate(sigmas)
-    pairs = [fit_spread_calibration(err[:, j], sig[:, j]) for j in range(N_JOINT_ANGLES)]
+    # Left and right of a bone share one (a, b): which side is the near one depends on the walking
+    # direction, not on the label, and the tuning walks do not cover both directions equally.
+    pairs = []
+    for j in range(N_JOINT_ANGLES):
+        js = [k for k in (j, _MIRROR.get(j, j), _MIRROR_INV.get(j, j))]
+        js = sorted(set(js))
+        pairs.append(fit_spread_calibration(err[:, js], sig[:, js]))
     cal = calibrate_spread(np.pad(sig, ((0, 0), (0, 6)), constant_values=1.0), pairs)[:, :N_JOINT_ANGLES]
     rows = []
     for j in range(N_JOINT_ANGLES):
@@ -58,7 +68,8 @@ def run_calibration(mocap, db_path: str, holdout: str = "subject", frames: int =
         f"{100 * all_after[0]:.0f}/{100 * all_after[1]:.0f} %")
     out("DEFAULT_SPREAD_CALIBRATION = (" + ", ".join(f"({a:.2f}, {b:.2f})" for a, b in pairs) + ")")
     return {"pairs": pairs, "rows": rows, "before": all_before, "after": all_after,
-            "frames": int(len(err)), "holdout": holdout}
+            "frames": int(len(err)), "holdout": holdout,
+            "errors_deg": np.round(err, 3).tolist(), "spread_deg": np.round(sig, 4).tolist()}
 
 
 def main(argv=None) -> int:

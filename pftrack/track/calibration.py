@@ -24,10 +24,14 @@ from ..pose import N_JOINT_ANGLES
 COVER_1 = 0.6827
 COVER_2 = 0.9545
 
-#: (a, b) per joint angle, in bone order (torso, head, thighs and shins, arms). Chosen by
+#: (a, b) per joint angle, in bone order (torso, head, l/r thigh and shin, l/r upper arm and forearm; a
+#: bone's left and right share theirs). Chosen on the four tuning sequences, leave-subject-out, 60 frames:
 #: ``python -m pftrack.evaluation.calibration --mocap ../shared/data/cmu ../shared/data/cmu-more
-#: --db DB30.npz`` (docs/tracking.md, "Posterior spread"); None: report the cloud's spread as it is.
-DEFAULT_SPREAD_CALIBRATION: tuple[tuple[float, float], ...] | None = None
+#: --db DB30.npz --frames 60`` (there: 43 % / 64 % within 1σ / 2σ before, 69 % / 95 % after; docs/tracking.md,
+#: "Posterior spread"). None reports the cloud's spread as it is.
+DEFAULT_SPREAD_CALIBRATION: tuple[tuple[float, float], ...] | None = (
+    (0.89, 0.75), (0.59, 1.00), (1.50, 1.50), (0.53, 2.00), (1.50, 1.50), (0.53, 2.00),
+    (6.73, 4.50), (5.66, 6.50), (6.73, 4.50), (5.66, 6.50))
 
 
 def coverage(err: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:
@@ -44,7 +48,7 @@ def fit_spread_calibration(err: np.ndarray, sigma: np.ndarray,
                            a_grid=None, b_grid=None) -> tuple[float, float]:
     """(a, b) whose ``sqrt((a sigma)^2 + b^2)`` covers 68.3 % / 95.4 % of ``|err|`` at 1 / 2 sigma.
 
-    A grid search over a (tempering, 0.25-8) and b (added degrees, 0-20) minimising the
+    A grid search over a (tempering, 0.25-16) and b (added degrees, 0-20) minimising the
     squared coverage misses; ties go to the smaller b (the least added).
 
     Parameters
@@ -61,7 +65,7 @@ def fit_spread_calibration(err: np.ndarray, sigma: np.ndarray,
     err, sigma = err[ok], sigma[ok]
     if len(err) == 0:
         return 1.0, 0.0
-    a_grid = np.geomspace(0.25, 8.0, 61) if a_grid is None else np.asarray(a_grid, float)
+    a_grid = np.geomspace(0.25, 16.0, 73) if a_grid is None else np.asarray(a_grid, float)
     b_grid = np.linspace(0.0, 20.0, 81) if b_grid is None else np.asarray(b_grid, float)
     best, best_cost = (1.0, 0.0), np.inf
     for b in b_grid:

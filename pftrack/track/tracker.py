@@ -55,13 +55,14 @@ from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistance
                                RetrievalIndex, nearest)
 from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
-from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_PARTICLES, DEFAULT_SHRINK,
+from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
 from .labels import TRACK_GROUPS, consistent_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
-from .partitioned import DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, partitioned_search
+from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES,
+                          PARTITIONED_PARTICLES, partitioned_search)
 from .start import repair_start_pose
 
 METHODS = ("apf", "optimizer")
@@ -79,12 +80,12 @@ class TrackerSettings:
     alpha: float = DEFAULT_ALPHA
     weights: tuple[float, float, float] | None = None   # None: the body model kind's default
     search: str = "partitioned"      # apf: anneal the body's parts in turn, or all 16 DOF at once ("flat")
-    particles: int = DEFAULT_PARTICLES
+    particles: int = PARTITIONED_PARTICLES     # apf: particles per layer (chosen for the partitioned search)
     layers: int = DEFAULT_LAYERS      # apf "flat": annealing layers
     stage_layers: int = DEFAULT_STAGE_LAYERS    # apf "partitioned": layers per stage
     stages: tuple[str, ...] = DEFAULT_STAGES
     refine_sweeps: int = DEFAULT_REFINE_SWEEPS  # apf "partitioned": compass-search sweeps on the best particle
-    coarse_layers: int = 0            # apf "partitioned": first layers scored on the half-resolution region
+    coarse_layers: int = DEFAULT_COARSE_LAYERS  # apf "partitioned": first layers scored on the half-resolution region
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
