@@ -58,3 +58,15 @@ def test_timing_leaves_the_track_unchanged():
         timed = tr.track(seq.masks, seq.truth[:2], progress=lambda t: clock.next_frame())
     assert np.array_equal(plain.states, timed.states)
     assert len(clock.frames) == 6 and all("dynamics" in f for f in clock.frames[2:])
+
+
+def test_retrieval_stage_benchmark_times_every_call():
+    from pftrack.bench.retrieval import main, run_stage_benchmark
+
+    db = _db()
+    r = run_stage_benchmark(db, repeats=2, region=10)
+    # Two shapes share each pose (and the periodic analytic walk repeats some exactly).
+    assert r["rows"] == len(db) and r["distinct_poses"] == len(np.unique(db.angles[:, :10], axis=0)) <= len(db) // 2
+    assert set(r["ms_median"]) == {"features_blocked", "features_rows_1t", "features_rows_2t", "query",
+                                   "pose_distances", "nearest_900", "prior", "ar2_fit"}
+    assert all(v > 0.0 for v in r["ms_median"].values())
