@@ -61,7 +61,7 @@ def test_timing_leaves_the_track_unchanged():
 
 
 def test_retrieval_stage_benchmark_times_every_call():
-    from pftrack.bench.retrieval import main, run_stage_benchmark
+    from pftrack.bench.retrieval import run_stage_benchmark
 
     db = _db()
     r = run_stage_benchmark(db, repeats=2, region=10)
