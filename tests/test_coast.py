@@ -132,3 +132,21 @@ def test_incomplete_compares_with_the_median_of_the_good_frames():
 def test_bad_coast_settings_are_refused(bad):
     with pytest.raises(PftrackError, match="coast"):
         TrackerSettings(**bad)
+
+
+if __name__ == "__main__":
+    # The figures of docs/video_tracking.md, "Coasting": `python tests/test_coast.py` (one track per gain).
+    c = case.__wrapped__() if hasattr(case, "__wrapped__") else case._get_wrapped_function()()
+    _, seq, only_leg = c
+    damaged = _erase(seq, only_leg, ERASED)
+    clean_e = per_frame_joint_error(_track(c, seq.masks).states, seq.truth)
+    print(f"intact masks: error {clean_e[2:].mean():.2f} deg, after frame {ERASED[-1]} "
+          f"{clean_e[ERASED[-1] + 1:].mean():.2f} deg")
+    for gain in (0.0, 4.0, 16.0, 100.0, 1000.0):
+        res = _track(c, damaged, **({"coast_frames": 0} if gain == 0 else {"coast_gain": gain}))
+        e = per_frame_joint_error(res.states, seq.truth)
+        leg = _wrapped(res.states[ERASED][:, R_LEG] - seq.truth[ERASED][:, R_LEG]).max(axis=0)
+        print(f"coast_gain {gain:g}{' (coasting off)' if gain == 0 else ''}: statuses "
+              f"{[res.status[t] for t in ERASED]}, error in the erased frames {np.round(e[ERASED], 1).tolist()} "
+              f"deg, right thigh / shin at most {leg[0]:.1f} / {leg[1]:.1f} deg off, after "
+              f"{e[ERASED[-1] + 1:].mean():.2f} deg, all {e[2:].mean():.2f} deg")
