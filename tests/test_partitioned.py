@@ -158,3 +158,23 @@ def test_coarse_layers_weight_the_first_layers_only_and_never_give_the_estimate(
     partitioned_search(lambda s, level=0: everything_coarse.append(level) or f(s), TARGET, np.eye(N_DOF),
                        np.random.default_rng(6), n_particles=20, coarse_layers=99, refine_sweeps=0)
     assert everything_coarse[-1] == 0 and everything_coarse[:-1] == [1] * (len(everything_coarse) - 1)
+
+
+def test_objective_falls_back_to_full_resolution_when_the_coarse_level_cannot_be_built():
+    from pftrack.local.prior import GaussianPrior
+    from pftrack.track.objective import Objective
+
+    calls = []
+
+    def likelihood(states, level=0):
+        calls.append(level)
+        if level:
+            raise PftrackError("the observed silhouette vanishes at half resolution")
+        return np.ones(len(states))
+
+    prior = GaussianPrior.from_cov(np.zeros(10), np.eye(10))
+    obj = Objective(likelihood, prior, None, np.zeros(10), np.zeros(10))
+    x = np.zeros((3, N_DOF))
+    np.testing.assert_array_equal(obj(x, level=1), obj(x))
+    obj(x, level=1)
+    assert calls == [1, 0, 0, 0]          # tried once, then full resolution for the frame

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import PftrackError
 from ..local.dynamics import ARModel
 from ..local.prior import GaussianPrior
 from ..pose import N_JOINT_ANGLES
@@ -73,16 +74,27 @@ class Objective:
     x_prev2: np.ndarray
     weights: tuple[float, float, float] = DEFAULT_WEIGHTS
     robust_k: float | None = None
+    _no_coarse: bool = field(default=False, init=False, repr=False)
 
     def terms(self, states, level: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(E_lik, E_static, E_dyn), each (P,); ``level`` 1 scores E_lik on the half-resolution region."""
         s = np.atleast_2d(np.asarray(states, float))
         x = s[:, :N_JOINT_ANGLES]
-        e_lik = np.asarray(self.likelihood(s, level=level) if level else self.likelihood(s), float)
+        e_lik = np.asarray(self._likelihood(s, level), float)
         e_static = self.prior.energy(x)
         e_dyn = (self.dynamics.energy(x, self.x_prev, self.x_prev2) if self.dynamics is not None
                  else np.zeros(len(s)))
         return e_lik, e_static, e_dyn
+
+    def _likelihood(self, s, level):
+        if level and not self._no_coarse:
+            try:
+                return self.likelihood(s, level=level)
+            except PftrackError:
+                # A silhouette too thin to survive down-sampling (noise specks, a distant
+                # person): this frame is scored at full resolution throughout.
+                self._no_coarse = True
+        return self.likelihood(s)
 
     def __call__(self, states, level: int = 0) -> np.ndarray:
         """O for each of the (P, 16) states: (P,); non-finite states get +inf.
