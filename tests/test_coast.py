@@ -135,10 +135,23 @@ def test_bad_coast_settings_are_refused(bad):
 
 
 if __name__ == "__main__":
-    # The figures of docs/video_tracking.md, "Coasting": `python tests/test_coast.py` (one track per gain).
+    # The figures of docs/video_tracking.md, "Coasting": `python tests/test_coast.py [--sizes]` (one track per gain).
+    import sys
+
+    from pftrack.track.tracker import _mask_size
+
     c = case.__wrapped__() if hasattr(case, "__wrapped__") else case._get_wrapped_function()()
     _, seq, only_leg = c
     damaged = _erase(seq, only_leg, ERASED)
+    body = seq.bodies["deformable"]
+    area = (seq.masks > 0).reshape(N_FRAMES, -1).sum(1)
+    ratio = np.array([_mask_size(seq.masks[t] > 0, body, seq.truth[t])[0] for t in range(N_FRAMES)])
+    erased = [_mask_size(damaged[t] > 0, body, seq.truth[t])[0] for t in ERASED]
+    print(f"area over its median, intact: {(area / np.median(area)).min():.2f} to {(area / np.median(area)).max():.2f};"
+          f" over the model's at the true pose: intact {ratio.min():.3f} to {ratio.max():.3f}, erased frames "
+          f"{min(erased):.3f} to {max(erased):.3f}")
+    if "--sizes" in sys.argv:
+        sys.exit(0)
     clean_e = per_frame_joint_error(_track(c, seq.masks).states, seq.truth)
     print(f"intact masks: error {clean_e[2:].mean():.2f} deg, after frame {ERASED[-1]} "
           f"{clean_e[ERASED[-1] + 1:].mean():.2f} deg")
