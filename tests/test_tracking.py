@@ -4,11 +4,12 @@ The sequence is a walk sampled from the embedded gait model with its own seed
 (not one of the database's walks) rendered with the held-out body shape (not
 one of the database's shapes), tracked from its true first two frames.
 
-Measured with the defaults of 2026-12-14 (weights 30, 1, 0.3; 300 particles, 5 layers), 30 frames at
-30 fps, database 6 walks x 3 shapes, mean joint angle error over all 30 frames:
-apf local seed 0: 2.83 deg, seed 1: 2.57 deg; apf global: 2.54 deg; optimizer (6 frames, 150 evaluations):
-0.9 deg. Two other walks gave local 2.61 / 2.49 and global 2.19 / 2.79 deg. The bounds below are about
-twice those figures.
+Measured with the defaults of 2026-12-19 (weights 30, 1, 0.3; partitioned search, 150 particles, 2 layers
+per stage), 30 frames at 30 fps, database 6 walks x 3 shapes, mean joint angle error over all 30 frames, walks
+[1, 1] / [2, 2] / [3, 3]: apf local seed 0: 2.08 / 1.65 / 2.72 deg, seed 1: 1.58 / 1.53 / 2.60; apf global:
+1.40 / 1.59 / 2.62; the flat search (300 particles x 5 layers): 2.28 / 2.40 / 2.31 (script of the session,
+the same calls as below). Earlier (2026-12-14, flat search): optimizer (6 frames, 150 evaluations) 0.9 deg.
+The bounds below are about twice those figures.
 """
 
 import numpy as np
@@ -20,9 +21,9 @@ from pftrack.track.tracker import Tracker, TrackerSettings
 
 FPS = 30.0
 N_FRAMES = 30
-APF_BOUND_DEG = 5.5          # measured 2.5-2.8
-LOCAL_VS_GLOBAL_MARGIN = 1.0  # measured local - global: +0.29, +0.42, -0.30 deg on three walks
-SEED_SPREAD_DEG = 1.5         # measured |seed 0 - seed 1|: 0.26, 0.05, 0.03 deg
+APF_BOUND_DEG = 5.0          # measured 1.4-2.7
+LOCAL_VS_GLOBAL_MARGIN = 1.0  # measured local - global: +0.68, +0.06, +0.10 deg on three walks
+SEED_SPREAD_DEG = 1.5         # measured |seed 0 - seed 1|: 0.50, 0.12, 0.12 deg
 OPTIMIZER_FRAMES = 6
 OPTIMIZER_BOUND_DEG = 3.0     # measured 0.9
 
