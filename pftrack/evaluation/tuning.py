@@ -99,6 +99,13 @@ SWEEPS = {
     "robust_k": [0.0, 3.0, 5.0, 8.0],
     "prior_min_std": [3.0, 5.0, 8.0],
     "dynamics_min_std": [2.0, 4.0],
+    # The MAP search (issue 13, docs/tracking.md "Why partitioned"): each value a set of settings.
+    "search": [{"method": "optimizer"}, {"search": "flat", "particles": 300, "layers": 5},
+               {"particles": 100}, {"particles": 100, "stage_layers": 3},
+               {"particles": 150, "refine_sweeps": 0, "coarse_layers": 0},
+               {"particles": 150, "coarse_layers": 0}, {"particles": 150, "refine_sweeps": 12, "coarse_layers": 0},
+               {"particles": 200, "coarse_layers": 0}, {"particles": 150, "coarse_layers": 3},
+               {"particles": 150, "refine_sweeps": 12, "coarse_layers": 3}],
 }
 
 
@@ -129,6 +136,8 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
             model = "deformable"
             if sweep == "particles":
                 s = replace(base, particles=value[0], layers=value[1])
+            elif isinstance(value, dict):
+                s = replace(base, **value)
             elif sweep == "cardboard_weights":
                 s, model = replace(base, weights=value), "cardboard"
             else:

@@ -15,9 +15,9 @@ Within a stage the diffusion comes from the particles (:func:`particle_diffusion
 the weighted covariance of the resampled cloud over that stage's DOF (full, so
 correlated moves such as thigh and shin together are proposed as such), shrunk
 layer by layer and floored. The first layer's particles are drawn from the
-Gaussian proposal (the AR(2) prediction and its noise, as for the flat search);
-a stage stops early when its inverse temperature saturates (the energies of its
-survivors no longer differ). A short batched compass search (:func:`compass_refine`)
+Gaussian proposal (the AR(2) prediction and its noise, as for the flat search).
+The first layers may be scored on the half-resolution region (``coarse_layers``).
+A short batched compass search (:func:`compass_refine`)
 then takes the best particle to the floor of its basin, every probe of a sweep
 scored in one parallel likelihood call (Gall et al.'s local optimisation after the
 global stage).
@@ -186,8 +186,9 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     Returns
     -------
     APFResult
-        ``state``/``energy`` the best state found (after refinement); ``mean``/``std`` of the
-        last layer's weighted particles (the posterior spread); ``betas`` per layer.
+        ``state``/``energy`` the best state found (after refinement); ``mean``/``std`` per DOF
+        of the weighted cloud at the end of the stage that searched it (the posterior spread);
+        ``betas`` per layer after the proposal's.
     """
     if n_particles < 2 or stage_layers < 1:
         raise PftrackError("the partitioned search needs at least 2 particles and 1 layer per stage")
@@ -219,18 +220,15 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     best_i = int(np.argmin(e_fine))
     best_x, best_e = x[best_i].copy(), float(e_fine[best_i])
     betas, degenerate = [], False
-    post_mean, post_std = _weighted_stats(x, _weights(e, ess_fraction * n_particles))
+    post_mean, post_std = _weighted_stats(x, _weights(e, ess_fraction * n_particles)[0])
     for stage in stages:
         dofs = np.asarray(parts[stage], np.int64)
         for _ in range(stage_layers):
-            beta = solve_beta(e, ess_fraction * n_particles)
-            betas.append(beta)
-            finite = np.isfinite(e)
-            if not finite.any():
+            if not np.isfinite(e).any():
                 degenerate = True
                 break
-            with np.errstate(invalid="ignore", over="ignore"):
-                w = normalise_log_weights(np.where(finite, -beta * (e - e[finite].min()), -np.inf))
+            w, beta = _weights(e, ess_fraction * n_particles)
+            betas.append(beta)
             if beta == 0.0:
                 # All energies equal (or too few valid): the likelihood says nothing here.
                 degenerate = True
@@ -251,7 +249,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                                           np.sqrt(np.diag(chol @ chol.T)), n_eval))
         # A stage's DOF stop moving once it ends, and the later stages' resampling collapses them:
         # their posterior is read off the cloud at the end of their own stage.
-        m, sd = _weighted_stats(x, _weights(e, ess_fraction * n_particles))
+        m, sd = _weighted_stats(x, _weights(e, ess_fraction * n_particles)[0])
         post_mean[dofs], post_std[dofs] = m[dofs], sd[dofs]
     if not np.isfinite(e).any():
         degenerate = True
@@ -262,11 +260,11 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
 
 
-def _weights(e: np.ndarray, target_ess: float) -> np.ndarray:
-    """Normalised annealing weights exp(-beta E) of a cloud at the beta giving ``target_ess``."""
+def _weights(e: np.ndarray, target_ess: float) -> tuple[np.ndarray, float]:
+    """(normalised weights exp(-beta E), beta) of a cloud, beta giving ``target_ess``; invalid -> 0."""
     beta = solve_beta(e, target_ess)
     finite = np.isfinite(e)
     if not finite.any():
-        return np.full(len(e), 1.0 / len(e))
+        return np.full(len(e), 1.0 / len(e)), beta
     with np.errstate(invalid="ignore", over="ignore"):
-        return normalise_log_weights(np.where(finite, -beta * (e - e[finite].min()), -np.inf))
+        return normalise_log_weights(np.where(finite, -beta * (e - e[finite].min()), -np.inf)), beta
