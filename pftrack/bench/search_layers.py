@@ -23,6 +23,9 @@ import numpy as np
 from ..errors import PftrackError
 
 
+FLAT_PARTICLES, FLAT_LAYERS = 300, 5     # the flat search's budget before the partitioned one
+
+
 class _Recorder:
     """Wraps an objective: one row (evaluations, best energy, best state) per call."""
 
@@ -32,13 +35,15 @@ class _Recorder:
         self.n = 0
         self.best = (np.inf, None)
 
-    def __call__(self, states):
+    def __call__(self, states, level: int = 0):
         s = np.atleast_2d(states)
-        e = np.asarray(self.objective(s), float)
+        e = np.asarray(self.objective(s, level), float)
         self.n += len(s)
-        i = int(np.nanargmin(np.where(np.isfinite(e), e, np.inf)))
-        if e[i] < self.best[0]:
-            self.best = (float(e[i]), s[i].copy())
+        # A coarse layer's energies are not compared with the full-resolution ones (as in the search).
+        fine = np.where(np.isfinite(e), e, np.inf) if level == 0 else np.full(len(e), np.inf)
+        i = int(np.argmin(fine))
+        if fine[i] < self.best[0]:
+            self.best = (float(fine[i]), s[i].copy())
         self.rows.append((self.n, self.best[0], None if self.best[1] is None else self.best[1].copy()))
         return e
 
@@ -71,6 +76,8 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
     out = {"flat": [], "partitioned": [], "stages": None}
 
     def error(state, t):
+        if state is None:                  # nothing at full resolution scored yet
+            return float("nan")
         return float(np.mean(np.abs(wrap_deg(state[:N_JOINT_ANGLES] - seq.truth[t, :N_JOINT_ANGLES]))))
 
     def inspect(t, obj, x0, _estimate):
@@ -78,7 +85,8 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
         for name in ("flat", "partitioned"):
             rec = _Recorder(obj)
             if name == "flat":
-                r = annealed_search(rec, x0, cov, rng, n_particles=settings.particles, n_layers=5, extra=x0[None])
+                r = annealed_search(rec, x0, cov, rng, n_particles=FLAT_PARTICLES, n_layers=FLAT_LAYERS,
+                                    extra=x0[None])
                 stages = ["flat"] * len(rec.rows)
             else:
                 layers: list = []
@@ -86,7 +94,8 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
                                        stage_layers=settings.stage_layers, stages=settings.stages,
                                        ess_fraction=settings.ess_fraction, shrink=settings.diffusion_shrink,
                                        min_std=tracker._diffusion_floor, extra=x0[None],
-                                       refine_sweeps=settings.refine_sweeps, record=layers)
+                                       refine_sweeps=settings.refine_sweeps, record=layers,
+                                       coarse_layers=settings.coarse_layers)
                 stages = (["proposal"] + [lr.stage for lr in layers]
                           + ["refine"] * (len(rec.rows) - 1 - len(layers)))
                 out["stages"] = stages
@@ -101,7 +110,10 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
 
 def _medians(rows, key):
     n = min(len(r[key]) for r in rows)
-    return np.median(np.array([r[key][:n] for r in rows]), axis=0)
+    a = np.array([r[key][:n] for r in rows], float)
+    a[~np.isfinite(a)] = np.nan                # layers before the first full-resolution one
+    with np.errstate(all="ignore"):
+        return np.nanmedian(a, axis=0) if np.isfinite(a).any() else np.full(n, np.nan)
 
 
 def plot_search_layers(res: dict, path: str) -> None:
@@ -116,7 +128,7 @@ def plot_search_layers(res: dict, path: str) -> None:
     for name, style in (("flat", "k--"), ("partitioned", "-")):
         rows = res[name]
         ev, en, er = (_medians(rows, k) for k in ("evaluations", "energy", "error_deg"))
-        rel = en / en[-1]
+        rel = en
         if name == "flat":
             axes[0].plot(ev, rel, style, marker="o", label="flat (16 DOF at once)")
             axes[1].plot(ev, er, style, marker="o", label="flat")
@@ -133,7 +145,7 @@ def plot_search_layers(res: dict, path: str) -> None:
             nb = min(len(r["betas"]) for r in rows)
             axes[2].plot(np.arange(1, nb + 1), np.median([r["betas"][:nb] for r in rows], 0), "o-",
                          color="tab:green", label="partitioned")
-    axes[0].set(xlabel="particles scored", ylabel="best energy / final best (median)", yscale="log")
+    axes[0].set(xlabel="particles scored", ylabel="best full-resolution energy so far (median)", yscale="log")
     axes[1].set(xlabel="particles scored", ylabel="joint angle error of best state (°, median)")
     axes[2].set(xlabel="layer", ylabel="β (median)", yscale="log")
     axes[0].legend(fontsize=7)
