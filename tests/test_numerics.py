@@ -332,7 +332,7 @@ def test_empty_mask_mid_sequence_is_no_silhouette_and_tracking_resumes(walk_case
     r = _track(walk_case, masks)
     assert r.status[5] == "no_silhouette"
     assert np.isnan(r.states[5]).all() and np.isnan(r.joints[5]).all() and np.isnan(r.energy[5])
-    assert r.status[:5] == ["ok"] * 5 and all(s in ("ok", "lost", "reinit") for s in r.status[6:])
+    assert r.status[:5] == ["ok"] * 5 and all(s in ("ok", "relabel", "coast", "lost", "reinit") for s in r.status[6:])
     # Tracking resumes from frames 3 and 4: the next frame is found (measured 3.3 deg, the clean
     # track 5.2 deg there; frames 8-9 of this track are re-initialised with the legs swapped).
     assert r.status[6] == "ok" and np.isfinite(r.states[6:]).all()
@@ -348,7 +348,7 @@ def test_a_different_silhouette_is_lost_or_reinit(walk_case):
     masks[7] = 0
     masks[7, h // 8: h - h // 8, : w // 2] = 1
     r = _track(walk_case, masks)
-    assert r.status[7] in ("lost", "reinit"), r.status
+    assert r.status[7] in ("coast", "lost", "reinit"), r.status   # coasted first (docs/tracking.md, "Loss")
     assert r.status[:7] == ["ok"] * 7
     assert np.isfinite(r.states).all()
     _check_csv_finite(r)
@@ -376,7 +376,7 @@ def test_degenerate_search_is_marked_lost(walk_case, method, bad, frame):
         r = _track(walk_case, seq.masks, method=method, scorer_factory=factory)
     assert r.status[frame] == "lost", r.status
     assert np.isfinite(r.states[frame]).all() and not np.isfinite(r.energy[frame])
-    assert all(s in ("ok", "lost", "reinit") for s in r.status) and np.isfinite(r.states).all()
+    assert all(s in ("ok", "relabel", "coast", "lost", "reinit") for s in r.status) and np.isfinite(r.states).all()
     _check_csv_finite(r)
     header, rows = _csv_rows(r)
     assert rows[frame][header.index("energy")] == "" and rows[frame][header.index("status")] == "lost"

@@ -178,3 +178,13 @@ def test_objective_falls_back_to_full_resolution_when_the_coarse_level_cannot_be
     np.testing.assert_array_equal(obj(x, level=1), obj(x))
     obj(x, level=1)
     assert calls == [1, 0, 0, 0]          # tried once, then full resolution for the frame
+
+
+def test_objective_with_a_single_resolution_likelihood_scores_coarse_calls_at_full_resolution():
+    from pftrack.local.prior import GaussianPrior
+    from pftrack.track.objective import Objective
+
+    obj = Objective(lambda s: np.arange(len(s), dtype=float), GaussianPrior.from_cov(np.zeros(10), np.eye(10)),
+                    None, np.zeros(10), np.zeros(10))
+    x = np.zeros((4, N_DOF))
+    np.testing.assert_array_equal(obj(x, level=1), obj(x))

@@ -47,6 +47,17 @@ def huber_energy(energy, k: float) -> np.ndarray:
     return np.where(d <= k, e, k * d - 0.5 * k * k)
 
 
+def _takes_level(f) -> bool:
+    """Whether a likelihood callable accepts ``level=`` (``PoseScorer.score`` does)."""
+    import inspect
+
+    try:
+        params = inspect.signature(f).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == "level" or p.kind is p.VAR_KEYWORD for p in params)
+
+
 @dataclass
 class Objective:
     """The energy of one frame, vectorised over candidate states.
@@ -87,6 +98,8 @@ class Objective:
         return e_lik, e_static, e_dyn
 
     def _likelihood(self, s, level):
+        if level and not self._no_coarse and not _takes_level(self.likelihood):
+            self._no_coarse = True       # a likelihood with one resolution only (e.g. a test's or a user's)
         if level and not self._no_coarse:
             try:
                 return self.likelihood(s, level=level)
