@@ -90,7 +90,9 @@ class PoseScorer:
         out = np.full(len(s), self.invalid_energy)
         ok = np.isfinite(s).all(axis=1)
         if ok.any():
-            polys = self.polygons_roi(s[ok])
+            polys = np.asarray(polygons(self.model, s[ok]), np.float64)
+            polys -= self.roi.offset          # Roi.to_roi in place: the same arithmetic, no temporaries
+            polys *= self.roi.scale
             # Angles like 1e300 make sin/cos lose all meaning but stay finite; the
             # kernel's own checks (non-finite, beyond COORD_LIMIT, nothing in the region) cover the rest.
             out[ok] = self.likelihood.score(polys, level)

@@ -220,14 +220,17 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     best_i = int(np.argmin(e_fine))
     best_x, best_e = x[best_i].copy(), float(e_fine[best_i])
     betas, degenerate = [], False
-    post_mean, post_std = _weighted_stats(x, _weights(e, ess_fraction * n_particles)[0])
+    # The weights of a cloud are needed twice, for its posterior and for the next layer's resampling.
+    cached = _weights(e, ess_fraction * n_particles)
+    post_mean, post_std = _weighted_stats(x, cached[0])
     for stage in stages:
         dofs = np.asarray(parts[stage], np.int64)
         for _ in range(stage_layers):
             if not np.isfinite(e).any():
                 degenerate = True
                 break
-            w, beta = _weights(e, ess_fraction * n_particles)
+            w, beta = cached if cached is not None else _weights(e, ess_fraction * n_particles)
+            cached = None
             betas.append(beta)
             if beta == 0.0:
                 # All energies equal (or too few valid): the likelihood says nothing here.
@@ -249,7 +252,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                                           np.sqrt(np.diag(chol @ chol.T)), n_eval))
         # A stage's DOF stop moving once it ends, and the later stages' resampling collapses them:
         # their posterior is read off the cloud at the end of their own stage.
-        m, sd = _weighted_stats(x, _weights(e, ess_fraction * n_particles)[0])
+        cached = _weights(e, ess_fraction * n_particles)
+        m, sd = _weighted_stats(x, cached[0])
         post_mean[dofs], post_std[dofs] = m[dofs], sd[dofs]
     if not np.isfinite(e).any():
         degenerate = True
