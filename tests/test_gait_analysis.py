@@ -141,7 +141,7 @@ def test_noisy_track_with_spread_keeps_events_within_a_frame():
     assert all(0.0 <= e.confidence <= 1.0 for e in g.events)
 
 
-@pytest.mark.parametrize("how", ["lost", "no_silhouette", "nan"])
+@pytest.mark.parametrize("how", ["lost", "coast", "no_silhouette", "nan"])
 def test_lost_frames_break_cycles(how):
     n = 150
     status = ["ok"] * n
@@ -159,6 +159,25 @@ def test_lost_frames_break_cycles(how):
         assert c.end <= 70 or c.start >= 74, "a cycle bends over the lost frames"
     full = analyse_poses(walk_table(n), FPS, lags_pct=(0.0, 0.0))
     assert len(g.cycles) < len(full.cycles)
+
+
+def test_coasted_frames_end_a_run_and_the_other_statuses_do_not():
+    """A hand-made track: three coasted frames (the tracker's most in a row) mid-walk split it into two
+    runs and no cycle spans them; relabel and reinit frames, elsewhere, keep the run going."""
+    n = 150
+    status = ["ok"] * n
+    status[20] = "reinit"
+    status[40:45] = ["relabel"] * 5
+    status[80:83] = ["coast"] * 3
+    g = analyse_poses(walk_table(n, status=status), FPS, lags_pct=(0.0, 0.0))
+    assert g.runs == [(0, 80), (83, n)]
+    assert g.cycles and all(c.end <= 80 or c.start >= 83 for c in g.cycles)
+    doc = to_json(g)
+    assert doc["usable_runs"] == [{"start_frame": 0, "end_frame": 79}, {"start_frame": 83, "end_frame": n - 1}]
+    assert doc["frames_excluded"] == 3
+    kept = analyse_poses(walk_table(n, status=["ok" if s == "coast" else s for s in status]), FPS,
+                         lags_pct=(0.0, 0.0))
+    assert kept.runs == [(0, n)] and len(g.cycles) < len(kept.cycles)
 
 
 # -- files, keys, docs, CLI --------------------------------------------------------------------

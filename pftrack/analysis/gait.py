@@ -17,7 +17,9 @@ from .angles import ankle_offset, ankle_offset_std, bone_lengths, hip_flexion_de
 from .parameters import (Cycle, build_cycles, cadence_steps_per_min, mean_curves, side_summary,
                          symmetry_index_pct)
 
-BREAKING_STATUSES = ("lost", "no_silhouette")
+# statuses that end a usable run: the legs of a ``coast`` frame follow the dynamics (priors weighted up
+# because the silhouette was lost or incomplete), not the image, so like ``lost`` they are no measurement
+BREAKING_STATUSES = ("lost", "coast", "no_silhouette")
 LEG_TO_STATURE = 0.491  # hip to ankle over standing height (Winter, Biomechanics of Human Movement, 0.530 - 0.039)
 MIN_RUN_S = 0.6  # shorter runs of usable frames hold no cycle
 _NEEDED = [JOINT_INDEX[j] for j in ("root", "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle")]
@@ -48,7 +50,8 @@ class GaitAnalysis:
 
 
 def usable_runs(table, fps: float) -> list[tuple[int, int]]:
-    """Runs ``[start, end)`` of rows whose leg joints are known and whose status is not lost/no_silhouette."""
+    """Runs ``[start, end)`` of rows whose leg joints are known and whose status is not lost/coast/no_silhouette
+    (:data:`BREAKING_STATUSES`); ``ok``, ``relabel`` and ``reinit`` frames are kept."""
     j = table.joints[:, _NEEDED]
     ok = np.isfinite(j).all(axis=(1, 2)) & np.isfinite(table.angles).all(axis=1)
     if table.status is not None:
