@@ -132,7 +132,9 @@ def test_run_json_fields(case, tracked):
     run_ = json.loads((out / "run.json").read_text())
     assert run_["seed"] == 4 and run_["fps"] == FPS
     s = run_["settings"]
-    assert (s["method"], s["dynamics"], s["particles"], s["layers"]) == ("apf", "local", 150, 4)
+    # --layers counts the layers of each stage of the (default) partitioned search
+    assert (s["method"], s["search"], s["dynamics"], s["particles"], s["stage_layers"]) == (
+        "apf", "partitioned", "local", 150, 4)
     assert set(run_["versions"]) >= {"pftrack", "numpy", "scipy", "numba", "opencv"}
     assert len(run_["frame_seconds"]) == N_FRAMES and all(x >= 0 for x in run_["frame_seconds"])
     assert sum(run_["frames_per_status"].values()) == N_FRAMES
