@@ -52,8 +52,7 @@ def run_calibration(mocap, db_path: str, holdout: str = "subject", frames: int =
     # direction, not on the label, and the tuning walks do not cover both directions equally.
     pairs = []
     for j in range(N_JOINT_ANGLES):
-        js = [k for k in (j, _MIRROR.get(j, j), _MIRROR_INV.get(j, j))]
-        js = sorted(set(js))
+        js = sorted({j, _MIRROR.get(j, j), _MIRROR_INV.get(j, j)})
         pairs.append(fit_spread_calibration(err[:, js], sig[:, js]))
     cal = calibrate_spread(np.pad(sig, ((0, 0), (0, 6)), constant_values=1.0), pairs)[:, :N_JOINT_ANGLES]
     rows = []
