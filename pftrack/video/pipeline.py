@@ -18,6 +18,7 @@ from .motiondb import database_at, load_database
 from .options import INIT_FRAMES, TrackOptions, job_key
 from .outputs import saving_masks, write_outputs
 from .overlay import model_contours
+from .rate import rate_from_gait
 from .record import inputs_record, track_record
 from .silhouettes import input_silhouettes
 from .source import frame_rate, frame_rate_source, open_input
@@ -83,6 +84,12 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         warn(f"warning: {name}: {line}")
 
     table = poses_table(result, frame, fps)
+    gait_rate = rate_from_gait(table.angles) if unknown_rate_warning(name, kind, fps, fps_source) else None
+    if warn and gait_rate is not None:
+        warn(f"warning: {name}: the tracked stride takes {gait_rate['stride_frames']:g} frames; at a typical "
+             f"stride of {gait_rate['assumed_stride_s']:g} s the rate is about {gait_rate['fps']:g} fps "
+             f"({gait_rate['fps_range'][0]:g}-{gait_rate['fps_range'][1]:g}): if it differs from {fps:g}, "
+             f"track again with --fps")
     run = {
         "pftrack_run": 1,
         "command": opts.argv,
@@ -94,6 +101,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
         "input_kind": kind.record(),
         **frame.record(), "direction_method": direction_record,
         "fps_source": fps_source,
+        "fps_from_gait": gait_rate,
         **track_record(result, settings, opts.seed, fps, body, db, t1 - t_start, t2 - t1),
         "outputs": ["poses.csv", "poses.json", "angles.png", "run.json"],
     }
