@@ -85,7 +85,7 @@ class Objective:
     x_prev2: np.ndarray
     weights: tuple[float, float, float] = DEFAULT_WEIGHTS
     robust_k: float | None = None
-    _no_coarse: bool = field(default=False, init=False, repr=False)
+    _coarse: bool | None = field(default=None, init=False, repr=False)   # None: not asked yet
 
     def terms(self, states, level: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(E_lik, E_static, E_dyn), each (P,); ``level`` 1 scores E_lik on the half-resolution region."""
@@ -98,15 +98,17 @@ class Objective:
         return e_lik, e_static, e_dyn
 
     def _likelihood(self, s, level):
-        if level and not self._no_coarse and not _takes_level(self.likelihood):
-            self._no_coarse = True       # a likelihood with one resolution only (e.g. a test's or a user's)
-        if level and not self._no_coarse:
+        if level and self._coarse is None:
+            # Asked once per frame: a likelihood with one resolution only (a test's or a user's) is
+            # scored at full resolution in the coarse layers.
+            self._coarse = _takes_level(self.likelihood)
+        if level and self._coarse:
             try:
                 return self.likelihood(s, level=level)
             except PftrackError:
                 # A silhouette too thin to survive down-sampling (noise specks, a distant
                 # person): this frame is scored at full resolution throughout.
-                self._no_coarse = True
+                self._coarse = False
         return self.likelihood(s)
 
     def __call__(self, states, level: int = 0) -> np.ndarray:
