@@ -59,7 +59,6 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
     from ..render.shapes import get_shape
     from ..sideview import to_camera
     from ..track.apf import annealed_search
-    from ..track.partitioned import partitioned_search
     from ..track.tracker import Tracker, TrackerSettings
 
     db = MotionDatabase.load(db_path)
@@ -90,12 +89,7 @@ def run_search_layers(mocap, db_path: str, case: str = "35_01:f_average", frames
                 stages = ["flat"] * len(rec.rows)
             else:
                 layers: list = []
-                r = partitioned_search(rec, x0, cov, rng, n_particles=settings.particles,
-                                       stage_layers=settings.stage_layers, stages=settings.stages,
-                                       ess_fraction=settings.ess_fraction, shrink=settings.diffusion_shrink,
-                                       min_std=tracker._diffusion_floor, extra=x0[None],
-                                       refine_sweeps=settings.refine_sweeps, record=layers,
-                                       coarse_layers=settings.coarse_layers)
+                r = tracker.partitioned(rec, x0, cov, rng, record=layers)
                 stages = (["proposal"] + [lr.stage for lr in layers]
                           + ["refine"] * (len(rec.rows) - 1 - len(layers)))
                 out["stages"] = stages

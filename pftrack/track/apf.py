@@ -18,7 +18,7 @@ import numpy as np
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
 from ..pose import N_BONES
-from .resampling import effective_sample_size, normalise_log_weights, systematic_resample
+from .resampling import normalise_log_weights, systematic_resample
 
 DEFAULT_PARTICLES = 300
 DEFAULT_LAYERS = 5

@@ -269,6 +269,17 @@ class Tracker:
             cov[:N_JOINT_ANGLES, :N_JOINT_ANGLES] = corr * np.outer(std[:N_JOINT_ANGLES], std[:N_JOINT_ANGLES])
         return cov
 
+    def partitioned(self, objective, x0: np.ndarray, cov: np.ndarray, rng: np.random.Generator,
+                    record: list | None = None):
+        """The partitioned search of one frame with this tracker's settings (``record``: its layers)."""
+        s = self.settings
+        return partitioned_search(objective, x0, cov, rng, n_particles=s.particles,
+                                  stage_layers=s.stage_layers, stages=s.stages,
+                                  ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
+                                  min_std=self._diffusion_floor, extra=x0[None],
+                                  refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers,
+                                  record=record)
+
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
         """(state, energy, spread, degenerate) of one frame's MAP search."""
@@ -277,11 +288,7 @@ class Tracker:
         step = np.sqrt(np.diag(cov))
         if s.method == "apf":
             if s.search == "partitioned":
-                r = partitioned_search(objective, x0, cov, rng, n_particles=s.particles,
-                                       stage_layers=s.stage_layers, stages=s.stages,
-                                       ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
-                                       min_std=self._diffusion_floor, extra=x0[None],
-                                       refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers)
+                r = self.partitioned(objective, x0, cov, rng)
             else:
                 r = annealed_search(objective, x0, cov, rng, n_particles=s.particles, n_layers=s.layers,
                                     ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink, extra=x0[None])
