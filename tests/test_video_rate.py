@@ -46,6 +46,8 @@ def test_gaps_are_bridged():
 
 
 def test_the_true_poses_of_a_cmu_walk_give_its_rate(cmu_dir):
+    # 35_10 is one of the trials the stride time came from: this checks the mechanics at several rates;
+    # the held-out subject's error is measured by the module's command (docs/video_tracking.md).
     from pftrack.mocap.load import find_trials
     from pftrack.sideview import resample_side, side_motion, to_camera
 

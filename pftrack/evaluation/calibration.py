@@ -54,7 +54,7 @@ def run_calibration(mocap, db_path: str, holdout: str = "subject", frames: int =
     for j in range(N_JOINT_ANGLES):
         js = sorted({j, _MIRROR.get(j, j), _MIRROR_INV.get(j, j)})
         pairs.append(fit_spread_calibration(err[:, js], sig[:, js]))
-    cal = calibrate_spread(np.pad(sig, ((0, 0), (0, 6)), constant_values=1.0), pairs)[:, :N_JOINT_ANGLES]
+    cal = calibrate_spread(sig, pairs)          # (N, 10): the joint angles only
     rows = []
     for j in range(N_JOINT_ANGLES):
         before, after = coverage(err[:, j], sig[:, j]), coverage(err[:, j], cal[:, j])
