@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..likelihood import DEFAULT_HEIGHT, DEFAULT_MARGIN, SilhouetteLikelihood, cover_to_mask, roi_coverage
-from .model import BodyModel
-from .skinning import as_states
+from .model import BodyModel, DeformableModel
+from .skinning import as_states, pose_roi
 
 
 def polygons(model: BodyModel, states) -> np.ndarray:
@@ -58,6 +58,9 @@ class PoseScorer:
         # The coverage is kept for level 1: its block means down-sample the observation exactly.
         self.likelihood = SilhouetteLikelihood(cover_to_mask(cover), roi=self.roi, coverage=cover)
         self.invalid_energy = float(self.likelihood.invalid_energy)
+        self._layout = ((len(model.weights), model.K) if isinstance(model, DeformableModel)
+                        else (len(model.trapezoids), model.K))
+        self._polys: np.ndarray | None = None
 
     def polygons_roi(self, states) -> np.ndarray:
         """(P, M, K, 2) posed polygons in region-of-interest pixels."""
@@ -87,16 +90,22 @@ class PoseScorer:
             raises for a bad state.
         """
         s = as_states(states)
-        out = np.full(len(s), self.invalid_energy)
-        ok = np.isfinite(s).all(axis=1)
-        if ok.any():
-            polys = np.asarray(polygons(self.model, s[ok]), np.float64)
-            polys -= self.roi.offset          # Roi.to_roi in place: the same arithmetic, no temporaries
-            polys *= self.roi.scale
-            # Angles like 1e300 make sin/cos lose all meaning but stay finite; the
-            # kernel's own checks (non-finite, beyond COORD_LIMIT, nothing in the region) cover the rest.
-            out[ok] = self.likelihood.score(polys, level)
-        return out
+        polys, finite = pose_roi(self.model, s, self.roi.offset, self.roi.scale, out=self._buffer(len(s)))
+        if not finite.any():
+            # Nothing to score: no likelihood call, so level 1 never builds (or fails on) its grid.
+            return np.full(len(s), self.invalid_energy)
+        # A non-finite state's polygons are all NaN, which the kernel scores invalid_energy. Angles like
+        # 1e300 make sin/cos lose all meaning but stay finite; the kernel's own checks (non-finite,
+        # beyond COORD_LIMIT, nothing in the region) cover the rest.
+        return self.likelihood._score_array(polys, level)
+
+    def _buffer(self, n: int) -> np.ndarray:
+        """(n, M, K, 2) view of a kept polygon buffer: posing writes into it, so no pages are touched anew per
+        call. Like the likelihood's own scratch, it makes a scorer unsafe to share between threads."""
+        if self._polys is None or len(self._polys) < n:
+            m, k = self._layout
+            self._polys = np.empty((max(n, 1), m, k, 2), np.float64)
+        return self._polys[:n]
 
     def score_one(self, state, level: int = 0) -> float:
         """Energy of one (16,) state."""

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..pose import BONE_PARENT, BONE_REST_SIGN, N_DOF, forward_kinematics, unpack_state
+from ..pose import BONE_CHILD, BONE_PARENT, BONE_REST_SIGN, FK_ORDER, N_DOF, forward_kinematics, unpack_state
 
 #: Default band of the blend, in widths of the part across its middle joint.
 DEFAULT_BAND = 1.5
@@ -112,3 +112,64 @@ def pose_deformable(model, states) -> np.ndarray:
     coef = np.concatenate([w, w * model.local[..., 0], w * model.local[..., 1]], axis=-1)
     frames = np.concatenate([o, E, N], axis=-2)
     return coef[None] @ frames
+
+
+def pose_roi(model, states, offset=(0.0, 0.0), scale: float = 1.0,
+             out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Posed polygons of either body model mapped to ``scale * (x - offset)``, on the numba kernels.
+
+    The fast path of :class:`pftrack.body.score.PoseScorer`: the same vertices
+    as ``Roi(offset, scale, ...).to_roi(model.pose(states))`` to a few ulps
+    (:mod:`pftrack.body._posing`), with no temporaries.
+
+    Parameters
+    ----------
+    model : DeformableModel or CardboardModel
+    states : (P, 16) or (16,) array_like
+        14 angles (degrees) and root (x, y), model pixels.
+    offset : (float, float)
+        Model point that maps to (0, 0).
+    scale : float
+        Output pixels per model pixel.
+    out : numpy.ndarray, optional
+        C-contiguous float64 array of shape (P, M, K, 2) to write into
+        (M, K = 5, model.K for the deformable model, 10, 4 for the cardboard one).
+
+    Returns
+    -------
+    polys : numpy.ndarray
+        (P, M, K, 2) polygons (``out`` when given).
+    finite : numpy.ndarray
+        (P,) bool, False for a state with a non-finite value (its vertices are all NaN).
+    """
+    from . import _posing
+    from .model import PART_BONE_INDEX, DeformableModel
+
+    s = np.ascontiguousarray(as_states(states))
+    deformable = isinstance(model, DeformableModel)
+    if deformable:
+        m, k = model.weights.shape
+    else:
+        m, k = model.trapezoids.shape[:2]
+    shape = (len(s), m, k, 2)
+    if out is None:
+        out = np.empty(shape, np.float64)
+    elif (out.shape != shape or out.dtype != np.float64 or not out.flags.c_contiguous
+          or not out.flags.writeable):
+        raise ValueError(f"out must be a writeable C-contiguous float64 array of shape {shape}, "
+                         f"got {out.dtype} {out.shape}")
+    finite = np.empty(len(s), np.uint8)
+    if len(s) == 0:
+        return out, finite.astype(bool)
+    ox, oy = (float(v) for v in offset)
+    lengths = np.ascontiguousarray(model.lengths, np.float64)
+    if deformable:
+        _posing._pose_deformable_kernel(
+            s, lengths, np.ascontiguousarray(model.weights, np.float64),
+            np.ascontiguousarray(model.local, np.float64), PART_BONE_INDEX, BONE_PARENT, BONE_CHILD,
+            BONE_REST_SIGN, FK_ORDER, ox, oy, float(scale), out, finite)
+    else:
+        _posing._pose_cardboard_kernel(
+            s, lengths, np.ascontiguousarray(model.trapezoids, np.float64), BONE_PARENT, BONE_CHILD,
+            BONE_REST_SIGN, FK_ORDER, ox, oy, float(scale), out, finite)
+    return out, finite.view(bool)

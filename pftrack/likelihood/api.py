@@ -313,7 +313,15 @@ class SilhouetteLikelihood:
             smaller than about two pixels can set no half-grid pixel and so be
             invalid there while valid at level 0.
         """
-        a = _as_polys(polys, 4)
+        return self._score_array(_as_polys(polys, 4), level)
+
+    def _score_array(self, a: np.ndarray, level: int = 0) -> np.ndarray:
+        """:meth:`score` of polygons already in the kernel's layout, unchecked.
+
+        For callers inside pftrack that build ``a`` themselves (``PoseScorer``):
+        a C-contiguous float64 (P, M, K, 2) array with M >= 1 and K >= 3, as
+        ``_as_polys`` returns; anything else is undefined behaviour in the kernel.
+        """
         if level == 0:
             return self._run(a, 1.0, 0.0, 1.0, self.invalid_energy)
         if level == 1:
