@@ -5,6 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 
+# Below this many values the range test costs more than the np.mod it would skip.
+_RANGE_TEST_MIN = 64
+
+
 def wrap_deg(a):
     """Wrap angles in degrees to the interval (-180, 180].
 
@@ -18,11 +22,20 @@ def wrap_deg(a):
     numpy.ndarray or float
         The same angles wrapped to (-180, 180].
     """
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + 180.0, 360.0) - 180.0
-    # np.mod maps +180 to -180; the convention keeps +180 and excludes -180.
-    w = np.where(w == -180.0, 180.0, w)
-    return w if w.ndim else float(w)
+    w = np.asarray(a, dtype=float) + 180.0
+    if w.ndim == 0:
+        w = np.mod(w, 360.0) - 180.0
+        # np.mod maps +180 to -180; the convention keeps +180 and excludes -180.
+        return 180.0 if w == -180.0 else float(w)
+    # The result is always ((a + 180) mod 360) - 180 with its -180 turned to +180, but np.mod is
+    # the costly pass (a division per value) and is the identity on [0, 360): where every value
+    # is already there (the particle searches' usual case) it is skipped, which changes no bit.
+    if w.size < _RANGE_TEST_MIN or not (w.min() >= 0.0 and w.max() < 360.0):
+        np.mod(w, 360.0, out=w)
+    w -= 180.0
+    if w.size < _RANGE_TEST_MIN or not w.min() > -180.0:
+        w[w == -180.0] = 180.0
+    return w
 
 
 def angle_diff_deg(a, b):
@@ -37,8 +50,19 @@ def circular_mean_deg(a, axis=0, weights=None):
         s, c = np.sin(r).mean(axis=axis), np.cos(r).mean(axis=axis)
     else:
         w = np.asarray(weights, dtype=float)
-        s = np.average(np.sin(r), axis=axis, weights=w)
-        c = np.average(np.cos(r), axis=axis, weights=w)
+        if axis == 0 and r.ndim == 2 and w.shape == r.shape[:1]:
+            # The particle searches' case, several times a frame: np.average's own arithmetic
+            # (weights as a column, products summed down the axis, over the weights' sum)
+            # without its validation, so the same bits.
+            col = w.reshape(-1, 1)
+            scl = col.sum(axis=0)
+            if np.any(scl == 0.0):
+                raise ZeroDivisionError("Weights sum to zero, can't be normalized")
+            s = np.multiply(np.sin(r), col).sum(axis=0) / scl
+            c = np.multiply(np.cos(r), col).sum(axis=0) / scl
+        else:
+            s = np.average(np.sin(r), axis=axis, weights=w)
+            c = np.average(np.cos(r), axis=axis, weights=w)
     return wrap_deg(np.rad2deg(np.arctan2(s, c)))
 
 

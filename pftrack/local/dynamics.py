@@ -31,6 +31,7 @@ import numpy as np
 
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
+from ._quadratic import wrapped_half_quadratic
 from .prior import GaussianPrior, regularise_cov
 
 DEFAULT_LAMBDAS = tuple(10.0 ** np.arange(-2.0, 5.0))
@@ -69,9 +70,12 @@ class ARModel:
 
     def energy(self, x, x_prev, x_prev2) -> np.ndarray:
         """E_dyn (Eq. 19): half the squared Mahalanobis distance of x from the prediction under Q."""
-        y = self.predict(x_prev, x_prev2)
-        d = wrap_deg(np.asarray(x, float) - y)
-        return 0.5 * np.einsum("...i,ij,...j->...", d, self.noise.precision, d)
+        return self.energy_from_prediction(x, self.predict(x_prev, x_prev2))
+
+    def energy_from_prediction(self, x, prediction) -> np.ndarray:
+        """:meth:`energy` given the prediction ``predict(x_prev, x_prev2)`` (a frame's objective
+        computes it once for all its calls)."""
+        return wrapped_half_quadratic(x, prediction, self.noise.precision)
 
 
 def clip_matrices(clips: list[np.ndarray], center: np.ndarray | float = 0.0

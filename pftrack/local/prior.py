@@ -15,6 +15,7 @@ import numpy as np
 
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
+from ._quadratic import wrapped_half_quadratic
 
 DEFAULT_MIN_STD = 1.0  # degrees
 DEFAULT_SHRINKAGE = 0.1
@@ -50,8 +51,7 @@ class GaussianPrior:
 
         This is the negative log density up to a constant (Eq. 18).
         """
-        d = wrap_deg(np.asarray(x, float) - self.mean)
-        return 0.5 * np.einsum("...i,ij,...j->...", d, self.precision, d)
+        return wrapped_half_quadratic(x, self.mean, self.precision)
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """(n, m) draws, wrapped to (-180, 180]."""

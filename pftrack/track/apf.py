@@ -25,6 +25,7 @@ DEFAULT_LAYERS = 5
 DEFAULT_ESS_FRACTION = 0.5
 DEFAULT_SHRINK = 0.6  # diffusion spread factor applied once per layer
 _BETA_MAX = 1e12
+_FLOAT_MAX = np.finfo(float).max
 
 
 @dataclass
@@ -60,37 +61,62 @@ def solve_beta(energies: np.ndarray, target_ess: float) -> float:
     """
     e = np.asarray(energies, float)
     finite = np.isfinite(e)
-    if finite.sum() <= 1:
+    if np.count_nonzero(finite) <= 1:
         return 0.0
+    ef = e[finite]
     with np.errstate(over="ignore"):
-        d = e[finite] - e[finite].min()
+        d = ef - ef.min()
     # A spread beyond the float range (energies near +-1e308) must not become inf.
-    d = np.minimum(d, np.finfo(float).max)
+    d = np.minimum(d, _FLOAT_MAX)
     if d.max() <= 0.0:
         return 0.0
-
+    if len(d) <= target_ess:               # the ESS at beta = 0 is the number of valid particles
+        return 0.0
+    # g is evaluated about eight times a layer: its passes write into two buffers, and the
+    # underflow of the far particles' weights is silenced once for the whole solve (an
+    # errstate per pass cost as much as the arithmetic).
+    w, w2 = np.empty_like(d), np.empty_like(d)
     log_target = np.log(target_ess)
 
     def g(u):
         # log ESS(e^u) - log target and its slope in u = log beta (closed form: no extra pass).
         beta = np.exp(u)
-        with np.errstate(under="ignore"):
-            w = np.exp(-beta * d)              # d.min() == 0: the largest weight is 1, no overflow
-        w2 = w * w
+        np.multiply(d, -beta, out=w)
+        np.exp(w, out=w)                   # d.min() == 0: the largest weight is 1, no overflow
+        np.multiply(w, w, out=w2)
         s1, s2 = w.sum(), w2.sum()
         m1, m2 = (d @ w) / s1, (d @ w2) / s2
         return 2.0 * np.log(s1) - np.log(s2) - log_target, beta * 2.0 * (m2 - m1)
 
-    if len(d) <= target_ess:               # the ESS at beta = 0 is the number of valid particles
-        return 0.0
-    hi = 1.0 / float(np.median(d[d > 0]))
+    with np.errstate(under="ignore"):
+        return _solve_log_beta(g, 1.0 / _median_positive(d))
+
+
+def _median_positive(d: np.ndarray) -> float:
+    """``float(np.median(d[d > 0]))`` for finite ``d``, by one partition (np.median's own
+    selection and mean of the middle pair, without its NaN handling: the same value)."""
+    v = d[d > 0]
+    n = len(v)
+    if n == 0:
+        return float("nan")
+    h = n // 2
+    if n % 2:
+        return float(np.partition(v, h)[h])
+    p = np.partition(v, (h - 1, h))
+    return float((p[h - 1] + p[h]) / 2.0)
+
+
+def _solve_log_beta(g, hi: float) -> float:
+    """The root in log beta of ``g`` (:func:`solve_beta`'s), bracketed upward from ``hi``."""
     if not np.isfinite(hi) or hi <= 0.0:
         hi = np.finfo(float).tiny
     while g(np.log(hi))[0] > 0.0:
         hi *= 4.0
         if hi > _BETA_MAX:
             return _BETA_MAX
-    lo = hi
+    # g(log hi) <= 0 is known from the loop above: the lower end starts one step down
+    # instead of evaluating g at hi a second time (the same value, so the same bracket).
+    lo = hi / 4.0
     while g(np.log(lo))[0] <= 0.0:
         lo /= 4.0
     # Safeguarded Newton in log beta (log ESS is smooth and decreasing in it): a few O(P) steps,

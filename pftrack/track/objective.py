@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,8 +44,33 @@ def huber_energy(energy, k: float) -> np.ndarray:
     numpy.ndarray
     """
     e = np.asarray(energy, float)
+    limit = _quadratic_limit(k)
+    if e.size and e.max() <= limit:
+        # Most of a search's states lie within k of the local models: one comparison says so,
+        # and there is no linear branch to form.
+        return e.copy()
     d = np.sqrt(2.0 * np.maximum(e, 0.0))
     return np.where(d <= k, e, k * d - 0.5 * k * k)
+
+
+@functools.lru_cache(maxsize=16)
+def _quadratic_limit(k: float) -> float:
+    """The largest energy E whose distance ``sqrt(2 max(E, 0))`` is at most ``k`` (rounded as
+    :func:`huber_energy` rounds it); -inf when ``k`` is not a finite non-negative number.
+
+    A correctly rounded square root is monotone and doubling is exact, so ``E <= limit``
+    holds exactly where ``huber_energy``'s test ``d <= k`` does.
+    """
+    k = float(k)
+    if not (np.isfinite(k) and k >= 0.0):
+        return -np.inf
+    with np.errstate(over="ignore"):
+        y = np.float64(k) * k          # within an ulp or two of the limit: short walks either way
+        while y > 0.0 and np.sqrt(y) > k:
+            y = np.nextafter(y, -np.inf)
+        while np.sqrt(np.nextafter(y, np.inf)) <= k:
+            y = np.nextafter(y, np.inf)
+    return float(y) / 2.0
 
 
 def _takes_level(f) -> bool:
@@ -86,6 +112,9 @@ class Objective:
     weights: tuple[float, float, float] = DEFAULT_WEIGHTS
     robust_k: float | None = None
     _coarse: bool | None = field(default=None, init=False, repr=False)   # None: not asked yet
+    # The dynamics' prediction from x_prev, x_prev2, the same at every call of a frame: computed at
+    # the first and kept with the objects it came from (a replaced model or estimate recomputes it).
+    _prediction: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def terms(self, states, level: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(E_lik, E_static, E_dyn), each (P,); ``level`` 1 scores E_lik on the half-resolution region."""
@@ -93,9 +122,16 @@ class Objective:
         x = s[:, :N_JOINT_ANGLES]
         e_lik = np.asarray(self._likelihood(s, level), float)
         e_static = self.prior.energy(x)
-        e_dyn = (self.dynamics.energy(x, self.x_prev, self.x_prev2) if self.dynamics is not None
-                 else np.zeros(len(s)))
+        e_dyn = (self.dynamics.energy_from_prediction(x, self._dynamics_prediction())
+                 if self.dynamics is not None else np.zeros(len(s)))
         return e_lik, e_static, e_dyn
+
+    def _dynamics_prediction(self) -> np.ndarray:
+        key = (self.dynamics, self.x_prev, self.x_prev2)
+        p = self._prediction
+        if p is None or any(a is not b for a, b in zip(p[0], key)):
+            p = self._prediction = (key, self.dynamics.predict(self.x_prev, self.x_prev2))
+        return p[1]
 
     def _likelihood(self, s, level):
         if level and self._coarse is None:
@@ -122,4 +158,5 @@ class Objective:
         if self.robust_k is not None:
             e_static, e_dyn = huber_energy(e_static, self.robust_k), huber_energy(e_dyn, self.robust_k)
         o = a * e_lik + b * e_static + c * e_dyn
-        return np.where(np.isfinite(o), o, np.inf)
+        finite = np.isfinite(o)
+        return o if finite.all() else np.where(finite, o, np.inf)

@@ -90,11 +90,17 @@ def particle_diffusion(x: np.ndarray, dofs, shrink: float, floor: np.ndarray) ->
     """
     sub = x[:, dofs]
     ang = _is_angle(dofs)
-    mean = sub.mean(axis=0)
-    if ang.any():
-        mean[ang] = circular_mean_deg(sub[:, ang], axis=0)
-    dev = sub - mean
-    dev[:, ang] = wrap_deg(dev[:, ang])
+    if ang.all():
+        # The limbs' stages: every DOF an angle, so the linear mean would be overwritten and the
+        # column selections are the whole array (the same values, without the copies).
+        dev = sub - circular_mean_deg(sub, axis=0)
+        dev = wrap_deg(dev)
+    else:
+        mean = sub.mean(axis=0)
+        if ang.any():
+            mean[ang] = circular_mean_deg(sub[:, ang], axis=0)
+        dev = sub - mean
+        dev[:, ang] = wrap_deg(dev[:, ang])
     cov = dev.T @ dev / len(sub)
     cov = shrink * shrink * cov + np.diag(np.asarray(floor, float) ** 2)
     return np.linalg.cholesky(cov)

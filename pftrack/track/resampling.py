@@ -23,10 +23,12 @@ def normalise_log_weights(log_w: np.ndarray) -> np.ndarray:
     if not finite.any():
         return np.full(len(lw), 1.0 / len(lw))
     w = np.zeros(len(lw))
+    f = lw[finite]
     with np.errstate(over="ignore"):
-        # Log weights spanning more than the float range: the far ones are 0 anyway.
-        d = lw[finite] - lw[finite].max()
-    w[finite] = np.exp(np.nan_to_num(d, nan=-np.inf, neginf=-np.inf))
+        # Log weights spanning more than the float range: the far ones are 0 anyway. A finite
+        # value minus the largest is never NaN nor +inf (at worst -inf), so exp takes it as it is.
+        d = f - f.max()
+    w[finite] = np.exp(d)
     return w / w.sum()
 
 

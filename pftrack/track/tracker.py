@@ -167,10 +167,20 @@ class TrackResult:
 
 def center_of_mass(mask: np.ndarray) -> np.ndarray | None:
     """(x, y) centroid of a mask's foreground, or None when empty."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
+    fg = np.asarray(mask) != 0
+    if fg.ndim != 2:
+        ys, xs = np.nonzero(mask)
+        return np.array([xs.mean(), ys.mean()]) if len(xs) else None
+    n = int(np.count_nonzero(fg))
+    if n == 0:
         return None
-    return np.array([xs.mean(), ys.mean()])
+    # The coordinate sums from the per-column and per-row counts, not from the list of every pixel:
+    # integers well below 2**53, so they are exact, as the float sums of np.nonzero's coordinates
+    # are, and the means are the same correctly rounded quotients.
+    h, w = fg.shape
+    sx = int(np.count_nonzero(fg, axis=0) @ np.arange(w, dtype=np.int64))
+    sy = int(np.count_nonzero(fg, axis=1) @ np.arange(h, dtype=np.int64))
+    return np.array([np.float64(sx) / n, np.float64(sy) / n])
 
 
 class Tracker:
@@ -476,8 +486,25 @@ def _incomplete(size: tuple[float, float], sizes, area_frac: float, height_frac:
     """Whether a silhouette is far smaller than the running level of the good frames (3 at least)."""
     if len(sizes) < 3 or not np.isfinite(size).all():
         return False
-    area, height = np.nanmedian(np.asarray(sizes), axis=0)
+    area, height = _nanmedian_columns(sizes)
     return size[0] < area_frac * area or size[1] < height_frac * height
+
+
+def _nanmedian_columns(rows) -> tuple[float, ...]:
+    """``np.nanmedian(np.asarray(rows), axis=0)`` of a few rows of floats, as a tuple.
+
+    For finite rows (the usual case) each column's middle values by sorting, their mean
+    taken as np.nanmedian takes it (``(low + high) / 2``; a single middle value is itself),
+    so the same bits at a hundredth of the cost of its masked-array path.
+    """
+    cols = [sorted(c) for c in zip(*rows)]
+    if not all(np.isfinite(v).all() for v in cols):
+        return tuple(np.nanmedian(np.asarray(rows, float), axis=0))
+    out = []
+    for v in cols:
+        h = len(v) // 2
+        out.append(float(v[h]) if len(v) % 2 else (float(v[h - 1]) + float(v[h])) / 2.0)
+    return tuple(out)
 
 
 def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
