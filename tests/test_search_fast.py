@@ -13,8 +13,10 @@ import pytest
 
 from pftrack.angles import circular_mean_deg, wrap_deg
 from pftrack.local._quadratic import half_quadratic_form, wrapped_half_quadratic
-from pftrack.local.dynamics import fit_ar2
+from pftrack.local._kernels import combined_minmax
+from pftrack.local.dynamics import _unwrap, fit_ar2
 from pftrack.local.prior import fit_static_prior
+from pftrack.local.retrieval import combined_distance
 from pftrack.track.apf import _median_positive
 from pftrack.track.objective import Objective, _quadratic_limit, huber_energy
 from pftrack.track.tracker import _nanmedian_columns, center_of_mass
@@ -181,3 +183,30 @@ def test_centroid_and_size_median_equal_the_numpy_reference():
             rows[0] = (np.nan, rows[0][1])
         with np.errstate(invalid="ignore"):
             assert _same(np.array(_nanmedian_columns(rows)), np.nanmedian(np.asarray(rows), axis=0))
+
+
+def test_one_pass_combined_distance_is_the_reference_bit_for_bit():
+    rng = np.random.default_rng(8)
+    for i in range(300):
+        n = int(rng.integers(1, 3000))
+        d_x, d_s = rng.gamma(2.0, 0.3, n), np.sqrt(rng.gamma(2.0, 50.0, n))
+        if i % 5 == 0:
+            d_x[:] = d_x[0]                                     # a term that does not vary
+        if i % 7 == 0:
+            d_s[int(rng.integers(n))] = np.nan
+        alpha = float(rng.choice([0.8, 0.0, 1.0, rng.random()]))
+        assert _same(combined_minmax(d_x, d_s, alpha), combined_distance(d_x, d_s, alpha))
+    assert _same(combined_minmax(d_x, d_s, np.float32(0.3)), combined_distance(d_x, d_s, np.float32(0.3)))
+
+
+def test_unwrap_of_smooth_clips_is_np_unwrap_bit_for_bit():
+    rng = np.random.default_rng(9)
+    for i in range(300):
+        shape = (int(rng.integers(1, 70)), int(rng.integers(2, 13)), int(rng.integers(1, 11)))
+        p = np.deg2rad(_angles(rng, shape) if i % 3 == 0 else rng.normal(0, 40, shape))
+        if i % 4 == 0:
+            p[rng.random(shape) < 0.05] = -0.0
+        if i % 11 == 0:
+            p.flat[0] = np.nan
+        for axis in (0, 1):
+            assert _same(_unwrap(p, axis), np.unwrap(p, axis=axis))

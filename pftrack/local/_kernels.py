@@ -225,3 +225,34 @@ def distinct_chunk_distances(pose_ring: np.ndarray, pose_slots: np.ndarray, chun
                            np.asarray(feat_slots, np.int64), np.ascontiguousarray(seq_start, np.int64),
                            np.empty(chunk_poses.shape[0]), dx, ds)
     return dx, ds
+
+
+@numba.njit(cache=True)
+def _combine_kernel(d_x, lo_x, span_x, use_x, d_s, lo_s, span_s, use_s, alpha, beta, out):
+    # alpha * ((d_x - lo_x) / span_x) + beta * ((d_s - lo_s) / span_s), a term that does not vary
+    # being 0: the reference's operations on each value, in its order, in one pass.
+    for i in range(out.shape[0]):
+        a = (d_x[i] - lo_x) / span_x if use_x else 0.0
+        b = (d_s[i] - lo_s) / span_s if use_s else 0.0
+        out[i] = alpha * a + beta * b
+
+
+def combined_minmax(d_x: np.ndarray, d_s: np.ndarray, alpha: float) -> np.ndarray:
+    """:func:`pftrack.local.retrieval.combined_distance` (Eq. 5 and 7) in one pass, bit for bit.
+
+    The extremes come from NumPy's own min and max (as the reference's, NaN included);
+    the normalisation and the mix, five passes and four temporaries over every database
+    row in NumPy, are one loop here.
+    """
+    d_x = np.ascontiguousarray(d_x, dtype=np.float64)
+    d_s = np.ascontiguousarray(d_s, dtype=np.float64)
+    if d_x.ndim != 1 or d_x.shape != d_s.shape:
+        raise ValueError(f"d_x and d_s must be vectors of one length, got {d_x.shape} and {d_s.shape}")
+    out = np.empty(len(d_x))
+    if len(out) == 0:
+        return out
+    lo_x, hi_x, lo_s, hi_s = d_x.min(), d_x.max(), d_s.min(), d_s.max()
+    beta = float(1.0 - alpha)          # as the reference forms it, before alpha becomes a float
+    _combine_kernel(d_x, float(lo_x), float(hi_x - lo_x), bool(hi_x > lo_x),
+                    d_s, float(lo_s), float(hi_s - lo_s), bool(hi_s > lo_s), float(alpha), beta, out)
+    return out

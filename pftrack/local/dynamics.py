@@ -100,7 +100,7 @@ def clip_matrices(clips: list[np.ndarray], center: np.ndarray | float = 0.0
         if c.ndim != 2 or len(c) < 3:
             continue
         # Deviations from the centre, continuous along the clip (unwrapped).
-        c = np.rad2deg(np.unwrap(np.deg2rad(wrap_deg(c - center)), axis=0))
+        c = np.rad2deg(_unwrap(np.deg2rad(wrap_deg(c - center)), axis=0))
         us.append(c[2:].T)
         vs.append(np.vstack([c[1:-1].T, c[:-2].T, np.ones((1, len(c) - 2))]))
         gs.append(np.full(len(c) - 2, g))
@@ -132,13 +132,31 @@ def _stacked_clip_matrices(X: np.ndarray, ids: np.ndarray, center) -> tuple[np.n
     order (clip by clip, time within a clip), so the matrices are bit-identical.
     """
     n, L, m = X.shape
-    c = np.rad2deg(np.unwrap(np.deg2rad(wrap_deg(X - center)), axis=1))
+    c = np.rad2deg(_unwrap(np.deg2rad(wrap_deg(X - center)), axis=1))
     U = c[:, 2:].reshape(-1, m).T
     V = np.empty((2 * m + 1, n * (L - 2)))
     V[:m] = c[:, 1:-1].reshape(-1, m).T
     V[m:2 * m] = c[:, :-2].reshape(-1, m).T
     V[2 * m] = 1.0
     return U, V, np.repeat(ids, L - 2)
+
+
+def _unwrap(p: np.ndarray, axis: int) -> np.ndarray:
+    """``np.unwrap(p, axis=axis)`` of float radians, bit for bit.
+
+    A clip's deviations from its centre never jump by pi between frames, and then
+    np.unwrap's corrections are all zero and it returns ``p`` with zero added to every
+    value but the first (so a -0.0 there becomes +0.0): that, without its modulo pass.
+    """
+    p = np.asarray(p, dtype=float)
+    if not (np.abs(np.diff(p, axis=axis)) < np.pi).all():
+        return np.unwrap(p, axis=axis)
+    up = p.copy()
+    rest = [slice(None)] * p.ndim
+    rest[axis] = slice(1, None)
+    rest = tuple(rest)
+    up[rest] = p[rest] + 0.0
+    return up
 
 
 def _solve(U, V, lam, C0):

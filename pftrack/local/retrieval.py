@@ -29,8 +29,8 @@ import numpy as np
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..pose import N_JOINT_ANGLES
-from ._kernels import (block_features, chunk_distances, distinct_chunk_distances, distinct_pose_distance,
-                       feature_distance_blocked, feature_frame_distance2)
+from ._kernels import (block_features, chunk_distances, combined_minmax, distinct_chunk_distances,
+                       distinct_pose_distance, feature_distance_blocked, feature_frame_distance2)
 
 DEFAULT_ALPHA = 0.8
 DEFAULT_REGION_SIZE = 60
@@ -270,4 +270,4 @@ class FrameDistanceCache:
         pose_slots = np.array([self._slot(f) for f in pose_frames])
         d_x, d_s = distinct_chunk_distances(self._pose_ring, pose_slots, ix.chunk_poses, ix.chunk_of_row,
                                             self._feat_ring, feat_slots, ix.seq_start)
-        return combined_distance(d_x, d_s, alpha)
+        return combined_minmax(d_x, d_s, alpha)      # combined_distance, in one pass
