@@ -9,15 +9,16 @@ NumPy references (:func:`pftrack.body.skinning.pose_deformable`,
 for operation, except that the deformable model's six-term sum per vertex is
 added left to right where NumPy's matmul may order it otherwise (and numba's
 ``sin``/``cos`` may differ from NumPy's in the last bit): vertices agree to a
-few ulps.
+few ulps (at most 4e-14 px on the CMU walks tried, and the energies were the
+same bit for bit).
 
 The kernels are serial (``nogil``), not ``parallel=True``: a call is 1-150
-states, at most about 0.15 ms of work, and on this project's 2-core machines a
-parallel launch costs more than that whenever the other core is busy (measured
-2026-12-19 with other processes running: a frame's worth of posing, 7 calls of
-150 states and 14 of 1-33, took 160-250 ms with a parallel kernel and about
-3 ms serial; the energy kernel right after it is parallel anyway). Serial also makes the result independent
-of the thread count trivially.
+states, about 1 microsecond each, and on this project's 2-core machines a
+parallel launch costs more than that whenever the other core is busy
+(measured 2026-12-19 with other processes running: a frame's worth of posing,
+7 calls of 150 states and 14 of 1-33, took 160-250 ms with a parallel kernel
+and about 3 ms serial; the energy kernel right after it is parallel anyway).
+Serial also makes the result independent of the thread count trivially.
 
 A state with a non-finite value gives a polygon set of NaNs (and ``finite[i] =
 0``), so the likelihood scores it invalid whatever propagation through the

@@ -5,6 +5,11 @@ in the frame's pixel scale) at P states, maps its polygons into the
 likelihood's region of interest and returns the P energies of Eq. (13);
 ``score(states, level=1)`` does the same on the region down-sampled by 2 (a
 coarse, cheaper energy on the same scale, for early annealing layers).
+
+``score`` poses on the numba kernels (:func:`pftrack.body.skinning.pose_roi`:
+model pixels straight to region pixels, into a buffer the scorer keeps) and
+hands that array to the energy kernel unchecked; :func:`polygons` (NumPy,
+``model.pose``) stays the reference that ``polygons_roi`` and the tests use.
 """
 
 from __future__ import annotations
