@@ -1,7 +1,7 @@
 """Per-frame work outside the likelihood: each stage of a tracked frame, timed on a real sequence.
 
 ``python -m pftrack.bench.frame --db DB.npz [--mocap DIR] [--trial 35_10] [--frames 60]
-[--method apf] [--repeats 1] [--json]``
+[--method apf] [--repeats 1] [--set NAME=VALUE ...] [--json]``
 
 A sequence is rendered at the database's frame rate with the held-out body shape
 (a CMU trial with ``--mocap``, left out of the database; without it the crude
@@ -134,7 +134,7 @@ def _sequence(db, mocap, trial, frames):
 
 
 def run_frame_benchmark(db, mocap: str | None = None, trial: str = "35_10", frames: int = 60,
-                        method: str = "apf", repeats: int = 1) -> dict:
+                        method: str = "apf", repeats: int = 1, overrides: dict | None = None) -> dict:
     """Track one rendered sequence ``repeats`` times with every stage timed.
 
     Parameters
@@ -145,6 +145,7 @@ def run_frame_benchmark(db, mocap: str | None = None, trial: str = "35_10", fram
     frames : frames to render and track
     method : search method of the tracker
     repeats : tracks of the sequence; the medians are over the searched frames of all
+    overrides : TrackerSettings fields to change from the defaults
 
     Returns
     -------
@@ -157,7 +158,7 @@ def run_frame_benchmark(db, mocap: str | None = None, trial: str = "35_10", fram
 
     db, seq = _sequence(db, mocap, trial, frames)
     n = min(frames, len(seq))
-    settings = TrackerSettings(method=method)
+    settings = TrackerSettings(**{"method": method, **(overrides or {})})
     per_frame: list[dict[str, float]] = []
     for _ in range(repeats):
         clock = _Clock()
@@ -187,6 +188,7 @@ def run_frame_benchmark(db, mocap: str | None = None, trial: str = "35_10", fram
 
 def main(argv=None) -> int:
     from ..database import MotionDatabase
+    from .identity import parse_overrides
 
     ap = argparse.ArgumentParser(prog="python -m pftrack.bench.frame", description=__doc__.splitlines()[0])
     ap.add_argument("--db", required=True, help="motion database (.npz)")
@@ -195,9 +197,11 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--method", default="apf", choices=["apf", "optimizer"])
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="TrackerSettings overrides")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    r = run_frame_benchmark(MotionDatabase.load(a.db), a.mocap, a.trial, a.frames, a.method, a.repeats)
+    r = run_frame_benchmark(MotionDatabase.load(a.db), a.mocap, a.trial, a.frames, a.method, a.repeats,
+                            parse_overrides(a.set))
     if a.json:
         print(json.dumps(r, indent=2))
         return 0

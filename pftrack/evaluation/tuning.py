@@ -1,7 +1,8 @@
 """Choosing the tracker's defaults on training data: objective weights, region size, particle budget.
 
 ``python -m pftrack.evaluation.tuning --mocap ../shared/data/cmu [../shared/data/cmu-more]
-[--holdout trial|subject] [--method apf|optimizer] [--frames N] [--sweeps ...] [--json OUT]``
+[--holdout trial|subject] [--method apf|optimizer] [--frames N] [--sweeps ...]
+[--sequences tuning|extended] [--jobs N --db DB.npz] [--json OUT]``
 
 Tuning sequences are rendered from training trials with default body shapes
 (never the held-out shape), and each is tracked against the database without
@@ -25,10 +26,15 @@ from ..errors import PftrackError
 
 TUNING_SEQUENCES = (("35_01", "f_average"), ("07_05", "m_heavy"), ("35_29", "m_tall_thin"),
                     ("39_01", "m_long_legs"))
+#: Four more training trials with default shapes (``--sequences extended``), for choices whose
+#: differences are within the four's noise. Their trials are not among the experiment's
+#: validation sequences (seed 0, both protocols), nor are they excluded from its choice.
+EXTENDED_SEQUENCES = TUNING_SEQUENCES + (("07_11", "f_petite"), ("35_05", "m_short_stocky"),
+                                         ("35_30", "f_heavy"), ("39_04", "m_athletic"))
 MODELS = ("deformable", "cardboard")
 
 
-def _sequences(mocap, frames: int, fps: float):
+def _sequences(mocap, frames: int, fps: float, cases=TUNING_SEQUENCES):
     from ..mocap.load import find_trials
     from ..render.shapes import get_shape
     from ..sideview import to_camera
@@ -36,7 +42,7 @@ def _sequences(mocap, frames: int, fps: float):
 
     trials = {t.trial: t for folder in _folders(mocap) for t in find_trials(folder)}
     out = []
-    for trial, shape in TUNING_SEQUENCES:
+    for trial, shape in cases:
         if trial not in trials:
             continue
         t = trials[trial]
@@ -46,7 +52,7 @@ def _sequences(mocap, frames: int, fps: float):
         seq.subject = t.subject
         out.append(seq)
     if not out:
-        raise PftrackError(f"none of the tuning trials {[s for s, _ in TUNING_SEQUENCES]} is in {mocap}")
+        raise PftrackError(f"none of the tuning trials {[s for s, _ in cases]} is in {mocap}")
     return out
 
 
@@ -61,29 +67,57 @@ def held_out_database(db, seq, holdout: str = "trial", subjects: dict | None = N
     return db.without_motions(m for m in db.motions if (subjects or {}).get(m, m.split("_")[0]) == seq.subject)
 
 
-def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None,
-                      model: str = "deformable", holdout: str = "trial", subjects: dict | None = None) -> dict:
-    """Joint angle error (as labelled, best labelling, frames exchanged) and seconds per frame on each sequence."""
+def _track_row(db, seq, settings, seed: int, frames: int | None, model: str, holdout: str,
+               subjects: dict | None) -> dict:
+    """One tuning sequence tracked with ``settings``: its three error figures and seconds per frame."""
     from ..track.tracker import Tracker
     from .metrics import label_errors
 
-    rows = []
-    for seq in sequences:
-        n = len(seq) if frames is None else min(frames, len(seq))
-        tr = Tracker(held_out_database(db, seq, holdout, subjects), seq.bodies[model], settings, seed=seed)
-        t0 = time.perf_counter()
-        res = tr.track(seq.masks[:n], seq.truth[:2])
-        dt = (time.perf_counter() - t0) / n
-        le = label_errors(res.states[2:], seq.truth[2:n])
-        f = le.figures()
-        rows.append({"sequence": seq.name, "frames": n, "jae": f["jae_deg"],
-                     "jae_relabelled": f["jae_relabelled_deg"], "frames_exchanged": f["frames_exchanged"],
-                     "max": float(np.nanmax(le.per_frame)), "s_per_frame": dt,
-                     "lost": res.status.count("lost"), "reinit": res.status.count("reinit")})
+    n = len(seq) if frames is None else min(frames, len(seq))
+    tr = Tracker(held_out_database(db, seq, holdout, subjects), seq.bodies[model], settings, seed=seed)
+    t0 = time.perf_counter()
+    res = tr.track(seq.masks[:n], seq.truth[:2])
+    dt = (time.perf_counter() - t0) / n
+    le = label_errors(res.states[2:], seq.truth[2:n])
+    f = le.figures()
+    return {"sequence": seq.name, "frames": n, "jae": f["jae_deg"],
+            "jae_relabelled": f["jae_relabelled_deg"], "frames_exchanged": f["frames_exchanged"],
+            "max": float(np.nanmax(le.per_frame)), "s_per_frame": dt,
+            "lost": res.status.count("lost"), "reinit": res.status.count("reinit")}
+
+
+def _summary(rows: list[dict]) -> dict:
     return {"mean_jae": float(np.mean([r["jae"] for r in rows])),
             "mean_jae_relabelled": float(np.mean([r["jae_relabelled"] for r in rows])),
             "mean_frames_exchanged": float(np.mean([r["frames_exchanged"] for r in rows])),
             "mean_s_per_frame": float(np.mean([r["s_per_frame"] for r in rows])), "rows": rows}
+
+
+def evaluate_settings(db, sequences, settings, seed: int = 0, frames: int | None = None,
+                      model: str = "deformable", holdout: str = "trial", subjects: dict | None = None) -> dict:
+    """Joint angle error (as labelled, best labelling, frames exchanged) and seconds per frame on each sequence."""
+    return _summary([_track_row(db, seq, settings, seed, frames, model, holdout, subjects) for seq in sequences])
+
+
+# A tuning worker's database and sequences (``--jobs``): loaded and rendered once per process.
+_WORKER: dict = {}
+
+
+def _init_worker(db_path: str, mocap, frames: int, fps: float, cases, holdout: str, subjects: dict) -> None:
+    try:
+        import numba
+        numba.set_num_threads(1)    # the workers share the cores, as in ``pftrack experiment --jobs``
+    except Exception:  # noqa: BLE001 - numba without threading layer: nothing to limit
+        pass
+    from ..database import MotionDatabase
+
+    _WORKER.update(db=MotionDatabase.load(db_path), seqs=_sequences(mocap, frames, fps, cases),
+                   holdout=holdout, subjects=subjects, frames=frames if frames > 0 else None)
+
+
+def _worker_row(i: int, settings, model: str) -> dict:
+    w = _WORKER
+    return _track_row(w["db"], w["seqs"][i], settings, 0, w["frames"], model, w["holdout"], w["subjects"])
 
 
 SWEEPS = {
@@ -106,49 +140,77 @@ SWEEPS = {
                {"particles": 150, "coarse_layers": 0}, {"particles": 150, "refine_sweeps": 12, "coarse_layers": 0},
                {"particles": 200, "coarse_layers": 0}, {"particles": 150, "coarse_layers": 3},
                {"particles": 150, "refine_sweeps": 12, "coarse_layers": 3}],
+    # The particle budget of the partitioned search (docs/tracking.md, "The particle budget"):
+    # with the compass search at the end, fewer particles and one layer per stage.
+    "budget": [{"particles": 150, "stage_layers": 2, "coarse_layers": 3}, {"method": "optimizer"},
+               {"particles": 100, "stage_layers": 2, "coarse_layers": 3},
+               {"particles": 50, "stage_layers": 2, "coarse_layers": 3},
+               {"particles": 50, "stage_layers": 2, "coarse_layers": 3, "refine_sweeps": 3},
+               {"particles": 100, "stage_layers": 1, "coarse_layers": 2},
+               {"particles": 50, "stage_layers": 1, "coarse_layers": 1},
+               {"particles": 50, "stage_layers": 1, "coarse_layers": 2},
+               {"particles": 50, "stage_layers": 1, "coarse_layers": 2, "refine_sweeps": 8},
+               {"particles": 30, "stage_layers": 1, "coarse_layers": 2}],
 }
+
+
+def _setting(base, sweep: str, value):
+    """(TrackerSettings, body model kind) of one value of a sweep."""
+    if sweep == "particles":
+        return replace(base, particles=value[0], layers=value[1]), "deformable"
+    if isinstance(value, dict):
+        return replace(base, **value), "deformable"
+    if sweep == "cardboard_weights":
+        return replace(base, weights=value), "cardboard"
+    return replace(base, **{sweep: value}), "deformable"
 
 
 def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
                sweeps=("weights", "region_size", "particles", "cardboard_weights"), out=print,
-               holdout: str = "trial", method: str = "apf") -> dict:
+               holdout: str = "trial", method: str = "apf", cases=TUNING_SEQUENCES, jobs: int = 1) -> dict:
     """Run the sweeps; returns every figure (and prints a line per setting).
 
     ``holdout="subject"`` tracks each tuning sequence against the database without any
     trial of its subject (the protocol users' data meet); ``"trial"`` without its trial.
+    ``jobs > 1`` tracks the (setting, sequence) pairs in that many worker processes, one
+    numba thread each (needs ``db_path``); seconds per frame then compare within the run only.
     """
-    from ..database import MotionDatabase, build_database
-    from ..render.shapes import default_shapes
-    from ..sources import motions_from_folders
+    from ..mocap.load import find_trials
     from ..track.tracker import TrackerSettings
 
-    from ..mocap.load import find_trials
-
-    db = (MotionDatabase.load(db_path) if db_path else
-          build_database(motions_from_folders(_folders(mocap)), default_shapes(), fps=fps, jobs=2))
     subjects = {t.trial: t.subject for folder in _folders(mocap) for t in find_trials(folder)}
-    seqs = _sequences(mocap, frames, fps)
     base = TrackerSettings(method=method)
-    results = {}
-    for sweep in sweeps:
-        results[sweep] = []
-        for value in SWEEPS[sweep]:
-            model = "deformable"
-            if sweep == "particles":
-                s = replace(base, particles=value[0], layers=value[1])
-            elif isinstance(value, dict):
-                s = replace(base, **value)
-            elif sweep == "cardboard_weights":
-                s, model = replace(base, weights=value), "cardboard"
-            else:
-                s = replace(base, **{sweep: value})
-            r = evaluate_settings(db, seqs, s, frames=frames if frames > 0 else None, model=model,
-                                  holdout=holdout, subjects=subjects)
-            results[sweep].append({"value": value, **r})
-            per = ", ".join(f"{x['sequence']} {x['jae']:.2f}" for x in r["rows"])
-            out(f"{sweep}={value}: mean JAE {r['mean_jae']:.2f} deg (best labelling "
-                f"{r['mean_jae_relabelled']:.2f}, {100 * r['mean_frames_exchanged']:.0f} % exchanged), "
-                f"{r['mean_s_per_frame']:.3f} s/frame ({per})")
+    plan = [(sweep, value, *_setting(base, sweep, value)) for sweep in sweeps for value in SWEEPS[sweep]]
+    n_frames = frames if frames > 0 else None
+    if jobs > 1:
+        if not db_path:
+            raise PftrackError("tuning with --jobs needs --db (each worker loads it)")
+        from ..parallel import process_pool
+
+        n_seq = len(_sequences(mocap, 2, fps, cases))
+        with process_pool(jobs, initializer=_init_worker,
+                          initargs=(db_path, mocap, frames, fps, cases, holdout, subjects)) as ex:
+            futures = [[ex.submit(_worker_row, i, settings, model) for i in range(n_seq)]
+                       for _, _, settings, model in plan]
+            rows_of = [[f.result() for f in fs] for fs in futures]
+    else:
+        from ..database import MotionDatabase, build_database
+        from ..render.shapes import default_shapes
+        from ..sources import motions_from_folders
+
+        db = (MotionDatabase.load(db_path) if db_path else
+              build_database(motions_from_folders(_folders(mocap)), default_shapes(), fps=fps, jobs=2))
+        seqs = _sequences(mocap, frames, fps, cases)
+        rows_of = ([_track_row(db, seq, settings, 0, n_frames, model, holdout, subjects) for seq in seqs]
+                   for _, _, settings, model in plan)
+    results = {sweep: [] for sweep in sweeps}
+    for (sweep, value, _, _), rows in zip(plan, rows_of):
+        r = _summary(rows)
+        results[sweep].append({"value": value, **r})
+        per = ", ".join(f"{x['sequence']} {x['jae']:.2f}" for x in r["rows"])
+        out(f"{sweep}={value}: mean JAE {r['mean_jae']:.2f} deg (best labelling "
+            f"{r['mean_jae_relabelled']:.2f}, {100 * r['mean_frames_exchanged']:.0f} % exchanged), "
+            f"{r['mean_s_per_frame']:.3f} s/frame ({per})")
     return results
 
 
@@ -162,9 +224,14 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=60, help="frames per sequence (0: the whole trial)")
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--sweeps", nargs="+", default=list(SWEEPS), choices=list(SWEEPS))
+    ap.add_argument("--sequences", choices=("tuning", "extended"), default="tuning",
+                    help="the four tuning sequences, or those and four more training trials")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (needs --db)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
-    r = run_tuning(a.mocap, a.db, a.frames, a.fps, a.sweeps, holdout=a.holdout, method=a.method)
+    cases = EXTENDED_SEQUENCES if a.sequences == "extended" else TUNING_SEQUENCES
+    r = run_tuning(a.mocap, a.db, a.frames, a.fps, a.sweeps, holdout=a.holdout, method=a.method, cases=cases,
+                   jobs=a.jobs)
     if a.json:
         from ..fileio import write_text_atomic
         write_text_atomic(a.json, json.dumps(r, indent=2, default=list) + "\n")

@@ -47,11 +47,12 @@ PARTITIONS: dict[str, tuple[int, ...]] = {
     "arms": _bones("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm"),
 }
 DEFAULT_STAGES: tuple[str, ...] = ("trunk", "legs", "arms")
-# Chosen on the tuning sequences, leave-subject-out, 60 frames (docs/tracking.md, "The particle search").
-PARTITIONED_PARTICLES = 150
-DEFAULT_STAGE_LAYERS = 2
+# Chosen on eight training sequences, leave-subject-out, whole trials (docs/tracking.md, "The particle
+# budget"): with the compass search at the end, more particles or layers bought no accuracy.
+PARTITIONED_PARTICLES = 50
+DEFAULT_STAGE_LAYERS = 1
 DEFAULT_REFINE_SWEEPS = 6
-DEFAULT_COARSE_LAYERS = 3     # the proposal and the trunk's two layers on the half-resolution region
+DEFAULT_COARSE_LAYERS = 2     # the proposal and the trunk's layer on the half-resolution region
 
 
 @dataclass
