@@ -422,7 +422,9 @@ class Tracker:
                     sizes.append(size)
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
                 cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
-            last = last[-1:] + [t]
+            # A re-initialised pose does not continue the frames before it: the next frame's
+            # prediction (and E_dyn) start from it at rest, not from the jump onto it.
+            last = [t, t] if status[-1] == "reinit" else last[-1:] + [t]
             prev_mask_com = com
             seconds.append(time.perf_counter() - t0)
             if progress:
