@@ -78,9 +78,11 @@ def test_partitioned_search_finds_the_minimum_of_a_quadratic():
     f = quadratic(TARGET, SCALE)
     start = TARGET + np.r_[np.full(14, 4.0), 3.0, -3.0]
     cov = np.diag(np.r_[np.full(14, 5.0), 3.0, 3.0] ** 2)
-    r = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, refine_sweeps=0)
+    r = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, stage_layers=2,
+                           refine_sweeps=0)
     assert r.energy < 0.5 * float(f(start)[0])
-    refined = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, refine_sweeps=12)
+    refined = partitioned_search(f, start, cov, np.random.default_rng(3), n_particles=200, stage_layers=2,
+                                 refine_sweeps=12)
     assert refined.energy <= r.energy
     np.testing.assert_allclose(refined.state, TARGET, atol=0.5)
     assert len(r.betas) == 3 * 2 and all(b > 0 for b in r.betas) and not r.degenerate
