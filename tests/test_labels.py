@@ -159,6 +159,23 @@ def test_loss_mid_walk_resumes_with_the_right_labels(case, clean, corrupt):
     assert np.nanmean(e) < np.nanmean(per_frame_joint_error(clean.states[after], seq.truth[after])) + 3.0
 
 
+def test_the_frame_after_a_reinitialisation_starts_from_it_at_rest(case, clean):
+    """A re-initialised pose jumps away from the lost frames before it; the next frame's prediction and
+    E_dyn must not extrapolate that jump as a velocity (it threw 39_02/m_coat 20-90 deg off)."""
+    _, seq = case
+    masks = seq.masks.copy()
+    masks[18:21] = (np.random.default_rng(0).random(masks[18:21].shape) < 0.15).astype(masks.dtype)
+    seen = {}
+    db, _ = case
+    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(coast_frames=0), seed=0)
+    res = tr.track(iter(masks), seq.truth[:2], inspect=lambda t, obj, x0, x: seen.setdefault(t, obj))
+    after = [t + 1 for t in range(2, len(masks) - 1) if res.status[t] == "reinit"]
+    assert after, res.status                     # the noise frames must have forced a re-initialisation
+    for t in after:
+        np.testing.assert_array_equal(seen[t].x_prev, res.states[t - 1][:10])
+        np.testing.assert_array_equal(seen[t].x_prev2, seen[t].x_prev)
+
+
 # -- the benchmarks' own logic ------------------------------------------------------------------
 
 def test_identity_overrides_are_typed_and_checked():
