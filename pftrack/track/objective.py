@@ -11,6 +11,7 @@ from ..errors import PftrackError
 from ..local.dynamics import ARModel
 from ..local.prior import GaussianPrior
 from ..pose import N_JOINT_ANGLES
+from ._objective import objective_energies
 
 # Weights chosen on training data only (see docs/tracking.md for the procedure and figures).
 DEFAULT_WEIGHTS = (30.0, 1.0, 0.3)
@@ -119,12 +120,8 @@ class Objective:
     def terms(self, states, level: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(E_lik, E_static, E_dyn), each (P,); ``level`` 1 scores E_lik on the half-resolution region."""
         s = np.atleast_2d(np.asarray(states, float))
-        x = s[:, :N_JOINT_ANGLES]
         e_lik = np.asarray(self._likelihood(s, level), float)
-        e_static = self.prior.energy(x)
-        e_dyn = (self.dynamics.energy_from_prediction(x, self._dynamics_prediction())
-                 if self.dynamics is not None else np.zeros(len(s)))
-        return e_lik, e_static, e_dyn
+        return (e_lik,) + self._local_terms(s)
 
     def _dynamics_prediction(self) -> np.ndarray:
         key = (self.dynamics, self.x_prev, self.x_prev2)
@@ -152,9 +149,38 @@ class Objective:
 
         ``level=1`` takes E_lik from the region down-sampled by 2 (the likelihood must
         accept ``level``, as ``PoseScorer.score`` does): cheaper, on the same scale.
+        The local models' energies, Huber's loss and the sum are one numba pass
+        (:mod:`._objective`), the same bits as :meth:`energy_numpy`.
         """
-        a, b, c = self.weights
+        s = np.atleast_2d(np.asarray(states, float))
+        prior, dyn = self.prior, self.dynamics
+        # Only the project's own models: another prior or dynamics object (a test's) has its own energy.
+        if (s.ndim != 2 or s.shape[1] < N_JOINT_ANGLES or type(prior) is not GaussianPrior
+                or np.shape(prior.mean) != (N_JOINT_ANGLES,) or (dyn is not None and type(dyn) is not ARModel)):
+            return self.energy_numpy(s, level)
+        e_lik = np.asarray(self._likelihood(s, level), float)
+        if e_lik.shape != (len(s),):
+            return self._combine(e_lik, *self._local_terms(s))
+        k = self.robust_k
+        return objective_energies(s[:, :N_JOINT_ANGLES], e_lik, prior.mean, prior.precision,
+                                  None if dyn is None else self._dynamics_prediction(),
+                                  None if dyn is None else dyn.noise.precision, self.weights, k,
+                                  _quadratic_limit(k) if k is not None else 0.0)
+
+    def energy_numpy(self, states, level: int = 0) -> np.ndarray:
+        """:meth:`__call__` by NumPy alone (its reference)."""
         e_lik, e_static, e_dyn = self.terms(states, level)
+        return self._combine(e_lik, e_static, e_dyn)
+
+    def _local_terms(self, s):
+        x = s[:, :N_JOINT_ANGLES]
+        e_static = self.prior.energy(x)
+        e_dyn = (self.dynamics.energy_from_prediction(x, self._dynamics_prediction())
+                 if self.dynamics is not None else np.zeros(len(s)))
+        return e_static, e_dyn
+
+    def _combine(self, e_lik, e_static, e_dyn):
+        a, b, c = self.weights
         if self.robust_k is not None:
             e_static, e_dyn = huber_energy(e_static, self.robust_k), huber_energy(e_dyn, self.robust_k)
         o = a * e_lik + b * e_static + c * e_dyn

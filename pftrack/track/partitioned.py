@@ -32,6 +32,7 @@ import numpy as np
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
 from ..pose import BONE_INDEX, N_BONES, N_DOF
+from ._compass import compass_move, compass_probes
 from .apf import APFResult, _energies, _weighted_stats, solve_beta
 from .resampling import normalise_log_weights, systematic_resample
 
@@ -111,6 +112,48 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
                    sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
                    min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
     """Batched compass (coordinate pattern) search from ``x``.
+
+    Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
+    (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
+    probe lowered the energy, keeps the combined move if it is better still (else the
+    single best probe), and halves the steps of the DOF that did not improve.
+    The probes and the decision are numba passes (:mod:`._compass`); the same bits
+    as :func:`compass_refine_numpy`.
+
+    Returns
+    -------
+    (state, energy, evaluations)
+    """
+    x = np.array(x, dtype=np.float64)
+    step = np.array(step, dtype=np.float64)
+    if x.ndim != 1 or step.shape != x.shape:
+        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step)
+    n_angles = min(N_BONES, len(x))
+    n_eval = 0
+    for _ in range(int(sweeps)):
+        d = np.flatnonzero(step > min_step)
+        if not len(d):
+            break
+        probes = compass_probes(x, step, d, n_angles)
+        e = _energies(objective, probes)
+        n_eval += len(probes)
+        combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles)
+        if not n_better:
+            continue
+        e_comb = float(_energies(objective, combined[None])[0])
+        n_eval += 1
+        i = int(np.argmin(e))
+        if e_comb <= e[i]:
+            x, energy = combined, e_comb
+        else:
+            x, energy = probes[i].copy(), float(e[i])
+    return x, float(energy), n_eval
+
+
+def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
+                   sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
+                   min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
+    """:func:`compass_refine` by NumPy alone (its reference, the same bits).
 
     Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
     (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
