@@ -27,15 +27,37 @@ def wrap_deg(a):
         w = np.mod(w, 360.0) - 180.0
         # np.mod maps +180 to -180; the convention keeps +180 and excludes -180.
         return 180.0 if w == -180.0 else float(w)
-    # The result is always ((a + 180) mod 360) - 180 with its -180 turned to +180, but np.mod is
-    # the costly pass (a division per value) and is the identity on [0, 360): where every value
-    # is already there (the particle searches' usual case) it is skipped, which changes no bit.
+    # The result is always ((a + 180) mod 360) - 180 with its -180 turned to +180: in one numba
+    # pass over the new array (its layout kept, C or Fortran), value by value (_angle_kernels).
+    flat = w.reshape(-1) if w.flags.c_contiguous else (w.T.reshape(-1) if w.flags.f_contiguous else None)
+    if flat is not None and flat.base is not None:
+        _wrap_kernel()(flat)
+        return w
+    return _wrap_numpy_shifted(w)
+
+
+def _wrap_numpy_shifted(w):
+    """:func:`wrap_deg` of the float array ``w = a + 180`` (modified) by NumPy alone."""
+    # np.mod is the costly pass (a division per value) and is the identity on [0, 360): where
+    # every value is already there it is skipped, which changes no bit.
     if w.size < _RANGE_TEST_MIN or not (w.min() >= 0.0 and w.max() < 360.0):
         np.mod(w, 360.0, out=w)
     w -= 180.0
     if w.size < _RANGE_TEST_MIN or not w.min() > -180.0:
         w[w == -180.0] = 180.0
     return w
+
+
+_KERNEL = []
+
+
+def _wrap_kernel():
+    # Imported on the first array wrap: reading poses or evaluating a track needs no numba.
+    if not _KERNEL:
+        from ._angle_kernels import wrap_shifted_inplace
+
+        _KERNEL.append(wrap_shifted_inplace)
+    return _KERNEL[0]
 
 
 def angle_diff_deg(a, b):

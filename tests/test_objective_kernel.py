@@ -172,3 +172,67 @@ def test_compass_refine_is_its_numpy_reference(seed):
         got = compass_refine(obj, x, e0, step, sweeps=sweeps)
         want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps)
         assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
+
+
+def _solve_log_beta_reference(g, hi):
+    """The bracket and Newton steps of ``apf._solve_log_beta`` as they were, every g evaluated."""
+    if not np.isfinite(hi) or hi <= 0.0:
+        hi = np.finfo(float).tiny
+    while g(np.log(hi))[0] > 0.0:
+        hi *= 4.0
+        if hi > 1e12:
+            return 1e12
+    lo = hi / 4.0
+    while g(np.log(lo))[0] <= 0.0:
+        lo /= 4.0
+    a, b = np.log(lo), np.log(hi)
+    u = 0.5 * (a + b)
+    for _ in range(60):
+        f, slope = g(u)
+        if abs(f) < 1e-12:
+            break
+        if f > 0.0:
+            a = u
+        else:
+            b = u
+        step = u - f / slope if slope < 0.0 else np.nan
+        u = step if a < step < b else 0.5 * (a + b)
+        if b - a < 1e-13:
+            break
+    return float(np.exp(u))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_solve_beta_skips_only_a_repeated_bracket_evaluation(seed, monkeypatch):
+    from pftrack.track import apf
+
+    rng = np.random.default_rng(seed)
+    for i in range(300):
+        n = int(rng.choice([50, 51, 3, 300]))
+        e = rng.gamma(rng.choice([0.5, 2.0, 20.0]), rng.choice([1e-3, 1.0, 1e3]), n)
+        if i % 7 == 0:
+            e[rng.random(n) < 0.2] = np.inf
+        if i % 11 == 0:
+            e[: n // 2] = e[0]
+        target = float(rng.choice([0.5, 0.1, 0.9])) * n
+        got = apf.solve_beta(e, target)
+        with monkeypatch.context() as m:
+            m.setattr(apf, "_solve_log_beta", _solve_log_beta_reference)
+            want = apf.solve_beta(e, target)
+        assert got == want
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_running_level_median_is_np_median():
+    from collections import deque
+
+    from pftrack.track.tracker import _median
+
+    rng = np.random.default_rng(13)
+    for i in range(3000):
+        v = deque(rng.gamma(2.0, rng.choice([1e-3, 1.0, 100.0]), int(rng.integers(1, 11))).tolist(), maxlen=10)
+        if i % 13 == 0:
+            v[0] = v[-1]
+        if i % 17 == 0:
+            v[0] = float(rng.choice([np.nan, np.inf]))
+        assert _same(_median(v), np.median(np.asarray(v)))

@@ -110,15 +110,20 @@ def _solve_log_beta(g, hi: float) -> float:
     """The root in log beta of ``g`` (:func:`solve_beta`'s), bracketed upward from ``hi``."""
     if not np.isfinite(hi) or hi <= 0.0:
         hi = np.finfo(float).tiny
+    positive = None                        # the last hi where g > 0
     while g(np.log(hi))[0] > 0.0:
+        positive = hi
         hi *= 4.0
         if hi > _BETA_MAX:
             return _BETA_MAX
     # g(log hi) <= 0 is known from the loop above: the lower end starts one step down
     # instead of evaluating g at hi a second time (the same value, so the same bracket).
     lo = hi / 4.0
-    while g(np.log(lo))[0] <= 0.0:
-        lo /= 4.0
+    # When the loop above went up (at the tracker's energies, always once), lo is exactly its
+    # last hi (a factor of 4 is exact), where g > 0 is known: the loop below would stop at once.
+    if positive is None or lo != positive:
+        while g(np.log(lo))[0] <= 0.0:
+            lo /= 4.0
     # Safeguarded Newton in log beta (log ESS is smooth and decreasing in it): a few O(P) steps,
     # where a bracketing root finder on ESS itself takes tens of passes.
     a, b = np.log(lo), np.log(hi)

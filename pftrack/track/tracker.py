@@ -395,7 +395,7 @@ class Tracker:
                 if inspect is not None:
                     inspect(t, obj, x0, x)
                 st = "ok"
-                level = np.median(ok_energies) if ok_energies else np.inf
+                level = _median(ok_energies) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
                 size = _mask_size(mask, self.body, x0)
                 bad = degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min))
@@ -490,6 +490,19 @@ def _incomplete(size: tuple[float, float], sizes, area_frac: float, height_frac:
         return False
     area, height = _nanmedian_columns(sizes)
     return size[0] < area_frac * area or size[1] < height_frac * height
+
+
+def _median(values) -> float:
+    """``np.median(values)`` of a few floats (the running energy level), by sorting.
+
+    For finite values the middle one, or the mean of the middle pair as np.median takes
+    it (``(low + high) / 2``): the same bits without its partition and NaN checks.
+    """
+    v = sorted(float(x) for x in values)
+    if not np.isfinite(v).all():
+        return float(np.median(np.asarray(values, float)))
+    h = len(v) // 2
+    return v[h] if len(v) % 2 else (v[h - 1] + v[h]) / 2.0
 
 
 def _nanmedian_columns(rows) -> tuple[float, ...]:
