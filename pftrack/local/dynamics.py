@@ -171,6 +171,18 @@ def constant_velocity(m: int) -> np.ndarray:
     return np.hstack([2.0 * np.eye(m), -np.eye(m), np.zeros((m, 1))])
 
 
+_C0_CACHE: dict[int, np.ndarray] = {}
+
+
+def _constant_velocity_cached(m: int) -> np.ndarray:
+    """:func:`constant_velocity` kept per m, read-only (the fit only reads it)."""
+    c0 = _C0_CACHE.get(m)
+    if c0 is None:
+        c0 = _C0_CACHE[m] = constant_velocity(m)
+        c0.flags.writeable = False
+    return c0
+
+
 def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,
             noise_min_std: float = DEFAULT_NOISE_MIN_STD) -> ARModel:
     """Fit an AR(2) model to motion clips, the regulariser chosen by K-fold cross-validation.
@@ -203,13 +215,15 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
         center = circular_mean_deg(np.vstack(usable), axis=0) if usable else 0.0
         U, V, group = clip_matrices(clips, center)
     m = U.shape[0]
-    C0 = constant_velocity(m)
-    ids = np.unique(group)
+    C0 = _constant_velocity_cached(m)
+    # The stacked clips' ids are 0..n-1 each repeated: np.unique and the rank search would
+    # give them back unchanged.
+    ids = np.arange(len(stacked)) if stacked is not None else np.unique(group)
     lambdas = [float(x) for x in lambdas]
     if len(ids) >= 2:
         n_folds = min(folds, len(ids))
         # Fold of each usable clip by its rank among them, then of each column.
-        fold = (np.searchsorted(ids, group) % n_folds)
+        fold = (group if stacked is not None else np.searchsorted(ids, group)) % n_folds
         errs = _cv_errors(U, V, fold, n_folds, np.array(lambdas), C0)
         best = int(np.argmin(errs))
         lam, cv_error = lambdas[best], errs[best]
@@ -267,6 +281,26 @@ def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarr
     # Views (not one gathered copy): they keep db_angles' memory order, which fixes the
     # summation order of the fit's circular mean (see fit_ar2).
     return [db_angles[a:b, :n_angles] for a, b in zip(lo.tolist(), hi.tolist())]
+
+
+def region_clip_array(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarray,
+                      rows: np.ndarray, half: int = DEFAULT_HALF_CLIP, n_angles: int = 10) -> np.ndarray | None:
+    """:func:`region_clips` as one (n, 2l+1, n_angles) C-ordered array, or None.
+
+    None when some clip is shorter than 2l + 1 poses (a short sequence), or when
+    ``db_angles`` is not C-ordered: :func:`fit_ar2` takes its centre from the clips in
+    their memory order (np.vstack of the views keeps a Fortran order), so only the
+    C-ordered array gives the same bits as the list of views.
+    """
+    rows = np.asarray(rows, int)
+    L = 2 * half + 1
+    if not db_angles.flags.c_contiguous or db_angles.ndim != 2 or not len(rows):
+        return None
+    s, n = np.asarray(seq_start)[rows].astype(int), np.asarray(seq_len)[rows].astype(int)
+    if n.min() < L:
+        return None
+    lo = np.minimum(np.maximum(rows - half, s), s + n - L)
+    return np.ascontiguousarray(np.asarray(db_angles[lo[:, None] + np.arange(L), :n_angles], float))
 
 
 def fit_global_ar2(db, lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,

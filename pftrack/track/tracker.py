@@ -49,7 +49,7 @@ import numpy as np
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..features import silhouette_feature
-from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clips
+from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clip_array, region_clips
 from ..local.prior import fit_static_prior
 from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
                                RetrievalIndex, nearest)
@@ -257,8 +257,11 @@ class Tracker:
     def _fit_dynamics(self, rows: np.ndarray) -> ARModel:
         if self.settings.dynamics == "global":
             return self.global_model
-        return fit_ar2(region_clips(self._db_angles, self._starts, self._lens, rows),
-                       noise_min_std=self.settings.dynamics_min_std)
+        # One gathered array when every clip is whole (the same bits as the list of views).
+        clips = region_clip_array(self._db_angles, self._starts, self._lens, rows)
+        if clips is None:
+            clips = region_clips(self._db_angles, self._starts, self._lens, rows)
+        return fit_ar2(clips, noise_min_std=self.settings.dynamics_min_std)
 
     def _proposal_cov(self, model: ARModel | None) -> np.ndarray:
         s = self.settings
