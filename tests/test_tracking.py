@@ -10,6 +10,12 @@ per stage), 30 frames at 30 fps, database 6 walks x 3 shapes, mean joint angle e
 1.40 / 1.59 / 2.62; the flat search (300 particles x 5 layers): 2.28 / 2.40 / 2.31 (script of the session,
 the same calls as below). Earlier (2026-12-14, flat search): optimizer (6 frames, 150 evaluations) 0.9 deg.
 The bounds below are about twice those figures.
+
+Seeds 0-4, walk [1, 1] (the case below), 2026-12-22: the default of 50 particles x 1 layer per stage gives
+1.45 / 3.33 / 1.45 / 1.61 / 1.53 deg, the earlier 150 x 2 gives 2.08 / 1.58 / 1.70 / 1.54 / 3.36: at either
+budget one seed in five drifts to about 3.3 deg on this six-walk database, so two seeds can differ by 1.9 deg
+(walks [2, 2] and [3, 3]: ranges 0.07-0.16 and 0.80-0.85 deg at both budgets; script of the session, the
+calls of ``track`` below). SEED_SPREAD_DEG was 1.5, met by seeds 0 and 1 of the earlier budget by chance.
 """
 
 import numpy as np
@@ -23,7 +29,7 @@ FPS = 30.0
 N_FRAMES = 30
 APF_BOUND_DEG = 5.0          # measured 1.4-2.7
 LOCAL_VS_GLOBAL_MARGIN = 1.0  # measured local - global: +0.68, +0.06, +0.10 deg on three walks
-SEED_SPREAD_DEG = 1.5         # measured |seed 0 - seed 1|: 0.50, 0.12, 0.12 deg
+SEED_SPREAD_DEG = 2.5         # measured over seeds 0-4: ranges 1.88 / 1.82 deg (see above)
 OPTIMIZER_FRAMES = 6
 OPTIMIZER_BOUND_DEG = 3.0     # measured 0.9
 
