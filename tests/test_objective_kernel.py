@@ -236,3 +236,19 @@ def test_running_level_median_is_np_median():
         if i % 17 == 0:
             v[0] = float(rng.choice([np.nan, np.inf]))
         assert _same(_median(v), np.median(np.asarray(v)))
+
+
+def test_objective_repacks_when_its_models_or_settings_change():
+    rng = np.random.default_rng(14)
+    poses, prior, model = _models(rng)
+    _, prior2, model2 = _models(rng, near_wrap=True)
+    E = rng.gamma(2.0, 5.0, 20)
+    obj = Objective(lambda s: E, prior, model, poses[100], poses[99], robust_k=5.0)
+    states = _states(rng, 20)
+    changes = [("x_prev", poses[120]), ("x_prev2", poses[110]), ("robust_k", 1.0), ("robust_k", None),
+               ("weights", (4.0, 1.0, 0.3)), ("prior", prior2), ("dynamics", model2), ("dynamics", None),
+               ("dynamics", model), ("robust_k", 5.0)]
+    for name, value in changes:
+        assert _same(obj(states), obj.energy_numpy(states))
+        setattr(obj, name, value)
+        assert _same(obj(states), obj.energy_numpy(states)), name

@@ -124,13 +124,16 @@ def rasterize(polys, shape) -> np.ndarray:
         a = a[None]
     a = _as_polys(a, 3)
     h, w = _as_shape(shape)
-    s = _Scratch(1, (h, w), a.shape[1])
     out = np.empty((h, w), np.uint8)
     if not np.isfinite(a).all():
         raise ValueError("polygon vertices must be finite")
     # Clipping to the limit only moves vertices that are far off the grid anyway.
     a = np.clip(a, -COORD_LIMIT, COORD_LIMIT)
-    _rasterize_union(a, out, s.cnt[0], s.xs[0], s.ws[0])
+    # Only the raster's three work arrays, as _Scratch makes them (zeroed, the same shapes):
+    # the whole set, sized for the distance transform too, cost as much as the raster itself.
+    kp = a.shape[1] + 64
+    _rasterize_union(a, out, np.zeros(h + 64, np.int32), np.zeros((h, kp), np.float64),
+                     np.zeros((h, kp), np.int8))
     return out
 
 
