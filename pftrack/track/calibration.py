@@ -30,8 +30,8 @@ COVER_2 = 0.9545
 #: --db DB30.npz --frames 60`` (there: 43 % / 64 % within 1σ / 2σ before, 69 % / 95 % after; docs/tracking.md,
 #: "Posterior spread"). None reports the cloud's spread as it is.
 DEFAULT_SPREAD_CALIBRATION: tuple[tuple[float, float], ...] | None = (
-    (0.89, 2.00), (0.67, 2.75), (0.89, 2.25), (0.28, 2.00), (0.89, 2.25), (0.28, 2.00),
-    (2.12, 7.75), (2.24, 8.25), (2.12, 7.75), (2.24, 8.25))
+    (0.42, 2.25), (0.79, 0.50), (0.56, 2.50), (0.84, 1.50), (0.56, 2.50), (0.84, 1.50),
+    (4.00, 5.25), (2.38, 9.25), (4.00, 5.25), (2.38, 9.25))
 
 
 def coverage(err: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:

@@ -90,7 +90,7 @@ class TrackerSettings:
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
     diffusion_shrink: float = DEFAULT_SHRINK
-    prior_min_std: float = 8.0        # degrees added in quadrature to the static prior (docs/tracking.md)
+    prior_min_std: float = 3.0        # degrees added in quadrature to the static prior
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
