@@ -34,7 +34,9 @@ EXTENDED_SEQUENCES = TUNING_SEQUENCES + (("07_11", "f_petite"), ("35_05", "m_sho
 MODELS = ("deformable", "cardboard")
 
 
-def _sequences(mocap, frames: int, fps: float, cases=TUNING_SEQUENCES):
+def _sequences(mocap, frames: int, fps: float, cases=TUNING_SEQUENCES, render: bool = True):
+    """The tuning sequences of ``cases`` found in ``mocap``, rendered (``render=False``: their
+    (trial, shape) pairs only, in the same order)."""
     from ..mocap.load import find_trials
     from ..render.shapes import get_shape
     from ..sideview import to_camera
@@ -44,6 +46,9 @@ def _sequences(mocap, frames: int, fps: float, cases=TUNING_SEQUENCES):
     out = []
     for trial, shape in cases:
         if trial not in trials:
+            continue
+        if not render:
+            out.append((trial, shape))
             continue
         t = trials[trial]
         cam = to_camera(t.load())
@@ -187,7 +192,7 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
             raise PftrackError("tuning with --jobs needs --db (each worker loads it)")
         from ..parallel import process_pool
 
-        n_seq = len(_sequences(mocap, 2, fps, cases))
+        n_seq = len(_sequences(mocap, 2, fps, cases, render=False))
         with process_pool(jobs, initializer=_init_worker,
                           initargs=(db_path, mocap, frames, fps, cases, holdout, subjects)) as ex:
             futures = [[ex.submit(_worker_row, i, settings, model) for i in range(n_seq)]

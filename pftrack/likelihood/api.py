@@ -59,6 +59,15 @@ def _as_polys(polys, ndim: int) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+_PAD = 64      # spare elements past each work array's end (cache-line apart between threads)
+
+
+def _raster_work(n: int, h: int, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The raster kernel's work arrays (row counts, crossings, winding signs), ``n`` copies."""
+    return (np.zeros((n, h + _PAD), np.int32), np.zeros((n, h, k + _PAD), np.float64),
+            np.zeros((n, h, k + _PAD), np.int8))
+
+
 class _Scratch:
     """Work arrays of the raster and DT kernels, ``n`` copies (one per thread).
 
@@ -69,15 +78,13 @@ class _Scratch:
     def __init__(self, n: int, shape, k: int):
         h, w = shape
         self.k = k
-        hp, wp, kp = h + 64, w + 64, k + 64
+        wp = w + _PAD
         # Spare rows, not padded rows: the kernels slice ``[t, :h]``, which keeps
         # each thread's copy C-contiguous (so the sweeps vectorise).
-        spare = -(-64 // w) + 1
+        spare = -(-_PAD // w) + 1
         self.mask = np.zeros((n, h + spare, w), np.uint8)
         self.g = np.zeros((n, h + spare, w), np.int32)
-        self.cnt = np.zeros((n, hp), np.int32)
-        self.xs = np.zeros((n, h, kp), np.float64)
-        self.ws = np.zeros((n, h, kp), np.int8)
+        self.cnt, self.xs, self.ws = _raster_work(n, h, k)
         self.cols = np.zeros((n, wp), np.int32)
         self.v = np.zeros((n, wp), np.int32)
         self.zn = np.zeros((n, wp), np.int64)
@@ -129,11 +136,10 @@ def rasterize(polys, shape) -> np.ndarray:
         raise ValueError("polygon vertices must be finite")
     # Clipping to the limit only moves vertices that are far off the grid anyway.
     a = np.clip(a, -COORD_LIMIT, COORD_LIMIT)
-    # Only the raster's three work arrays, as _Scratch makes them (zeroed, the same shapes):
-    # the whole set, sized for the distance transform too, cost as much as the raster itself.
-    kp = a.shape[1] + 64
-    _rasterize_union(a, out, np.zeros(h + 64, np.int32), np.zeros((h, kp), np.float64),
-                     np.zeros((h, kp), np.int8))
+    # Only the raster's work arrays: the whole _Scratch, sized for the distance transform
+    # too, cost as much as the raster itself.
+    cnt, xs, ws = _raster_work(1, h, a.shape[1])
+    _rasterize_union(a, out, cnt[0], xs[0], ws[0])
     return out
 
 

@@ -151,19 +151,9 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
 
 
 def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
-                   sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                   min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
-    """:func:`compass_refine` by NumPy alone (its reference, the same bits).
-
-    Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
-    (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
-    probe lowered the energy, keeps the combined move if it is better still (else the
-    single best probe), and halves the steps of the DOF that did not improve.
-
-    Returns
-    -------
-    (state, energy, evaluations)
-    """
+                         sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
+                         min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
+    """:func:`compass_refine` by NumPy alone: its reference, the same bits and returns."""
     x = np.asarray(x, float).copy()
     step = np.asarray(step, float).copy()
     n_dof = len(x)

@@ -495,17 +495,19 @@ def _incomplete(size: tuple[float, float], sizes, area_frac: float, height_frac:
     return size[0] < area_frac * area or size[1] < height_frac * height
 
 
-def _median(values) -> float:
-    """``np.median(values)`` of a few floats (the running energy level), by sorting.
+def _middle(v: list) -> float:
+    """The median of sorted finite floats as NumPy takes it: the middle one, or ``(low + high) / 2``."""
+    h = len(v) // 2
+    return float(v[h]) if len(v) % 2 else (float(v[h - 1]) + float(v[h])) / 2.0
 
-    For finite values the middle one, or the mean of the middle pair as np.median takes
-    it (``(low + high) / 2``): the same bits without its partition and NaN checks.
-    """
+
+def _median(values) -> float:
+    """``np.median(values)`` of a few floats (the running energy level), by sorting: the same
+    bits without its partition and NaN checks."""
     v = sorted(float(x) for x in values)
     if not np.isfinite(v).all():
         return float(np.median(np.asarray(values, float)))
-    h = len(v) // 2
-    return v[h] if len(v) % 2 else (v[h - 1] + v[h]) / 2.0
+    return _middle(v)
 
 
 def _nanmedian_columns(rows) -> tuple[float, ...]:
@@ -518,11 +520,7 @@ def _nanmedian_columns(rows) -> tuple[float, ...]:
     cols = [sorted(c) for c in zip(*rows)]
     if not all(np.isfinite(v).all() for v in cols):
         return tuple(np.nanmedian(np.asarray(rows, float), axis=0))
-    out = []
-    for v in cols:
-        h = len(v) // 2
-        out.append(float(v[h]) if len(v) % 2 else (float(v[h - 1]) + float(v[h])) / 2.0)
-    return tuple(out)
+    return tuple(_middle(v) for v in cols)
 
 
 def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
