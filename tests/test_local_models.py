@@ -118,6 +118,23 @@ def test_singular_region_gives_finite_energy():
     assert p.energy(same[0] + 5) == pytest.approx(0.5 * 10 * 25 / 1.0, rel=1e-6)
 
 
+def test_per_angle_floor_adds_each_angles_own_variance():
+    rng = np.random.default_rng(3)
+    x = rng.multivariate_normal([0.0, 5.0, -5.0], [[9.0, 3.0, 0.0], [3.0, 4.0, 1.0], [0.0, 1.0, 1.0]], size=200)
+    raw = fit_static_prior(x, min_std=0.0, shrinkage=0.0).cov
+    floor = np.array([1.0, 2.0, 30.0])
+    p = fit_static_prior(x, min_std=floor, shrinkage=0.0)
+    # Only the diagonal moves, each by its own floor squared.
+    assert np.allclose(p.cov, raw + np.diag(floor ** 2))
+    # A vector of one value is the scalar floor.
+    assert np.allclose(fit_static_prior(x, min_std=np.full(3, 2.0)).cov, fit_static_prior(x, min_std=2.0).cov)
+    # A loose angle's deviation barely costs: 20 degrees off in the third angle against the first.
+    d3, d1 = p.mean.copy(), p.mean.copy()
+    d3[2] += 20.0
+    d1[0] += 20.0
+    assert p.energy(d3) < 0.1 * p.energy(d1)
+
+
 def _simulate_ar2(rng, A, B, n_clips, L, noise=0.3, mu=None):
     """Clips of x_t - mu = A (x_{t-1} - mu) + B (x_{t-2} - mu) + v_t (mu: the process mean)."""
     clips = []

@@ -58,20 +58,25 @@ class GaussianPrior:
         return wrap_deg(rng.multivariate_normal(self.mean, self.cov, size=n, method="cholesky"))
 
 
-def regularise_cov(cov: np.ndarray, min_std: float = DEFAULT_MIN_STD,
+def regularise_cov(cov: np.ndarray, min_std: float | np.ndarray = DEFAULT_MIN_STD,
                    shrinkage: float = DEFAULT_SHRINKAGE) -> np.ndarray:
     """Shrink a covariance toward its diagonal and floor its eigen-spread.
 
-    ``(1 - s) C + s diag(C) + min_std^2 I`` is positive definite for any
-    positive semi-definite C, so it always has a Cholesky factor.
+    ``(1 - s) C + s diag(C) + diag(min_std^2)`` is positive definite for any
+    positive semi-definite C and positive floors, so it always has a Cholesky factor.
+    ``min_std`` is one floor for every angle or one per angle.
     """
     cov = np.asarray(cov, float)
     cov = 0.5 * (cov + cov.T)
     diag = np.diag(np.clip(np.diag(cov), 0.0, None))
-    return (1.0 - shrinkage) * cov + shrinkage * diag + (min_std ** 2) * np.eye(len(cov))
+    if np.ndim(min_std) == 0:
+        floor = (min_std ** 2) * np.eye(len(cov))
+    else:
+        floor = np.diag(np.asarray(min_std, float) ** 2)
+    return (1.0 - shrinkage) * cov + shrinkage * diag + floor
 
 
-def fit_static_prior(angles_deg: np.ndarray, min_std: float = DEFAULT_MIN_STD,
+def fit_static_prior(angles_deg: np.ndarray, min_std: float | np.ndarray = DEFAULT_MIN_STD,
                      shrinkage: float = DEFAULT_SHRINKAGE) -> GaussianPrior:
     """Fit N(r_t, R_t) to the poses of a local region.
 
@@ -79,6 +84,10 @@ def fit_static_prior(angles_deg: np.ndarray, min_std: float = DEFAULT_MIN_STD,
     ----------
     angles_deg : (n, m) array
         Joint angles of the region's examples (m = 10 for the paper's x).
+    min_std : float or (m,) array
+        Degrees added in quadrature to every angle's variance (or to each its own).
+    shrinkage : float
+        Weight of the covariance's diagonal against the full covariance.
     """
     a = np.asarray(angles_deg, float)
     if a.ndim != 2 or len(a) < 1:

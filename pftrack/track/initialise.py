@@ -55,7 +55,7 @@ DEFAULT_LAYERS = 5
 REFINE_ANGLE_STD = 5.0        # degrees, joint angles
 REFINE_VIRTUAL_STD = 2.0      # degrees, virtual angles
 REFINE_ROOT_FRAC = 0.02       # fraction of the body height
-PRIOR_MIN_STD = 3.0           # degrees, as the tracker's TrackerSettings.prior_min_std
+PRIOR_MIN_STD = 3.0           # degrees; the tracker's floors (TrackerSettings) are wider since 2026-12-22
 
 def swap_left_right(states: np.ndarray) -> np.ndarray:
     """The states with the subject's left and right limbs exchanged (an involution).

@@ -53,7 +53,7 @@ from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clip_array
 from ..local.prior import fit_static_prior
 from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
                                RetrievalIndex, nearest)
-from ..pose import N_BONES, N_DOF, N_JOINT_ANGLES
+from ..pose import BONE_INDEX, N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
@@ -68,6 +68,18 @@ from .start import repair_start_pose
 METHODS = ("apf", "optimizer")
 SEARCHES = ("partitioned", "flat")
 DYNAMICS = ("local", "global")
+
+
+_ARM_BONES = ("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm")
+
+
+def _prior_floor(s) -> float | np.ndarray:
+    """The static prior's floor in degrees: one for all angles, or the arms' own."""
+    if s.prior_min_std_arms is None:
+        return s.prior_min_std
+    floor = np.full(N_JOINT_ANGLES, float(s.prior_min_std))
+    floor[[BONE_INDEX[b] for b in _ARM_BONES]] = s.prior_min_std_arms
+    return floor
 
 
 @dataclass
@@ -90,7 +102,11 @@ class TrackerSettings:
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
     diffusion_shrink: float = DEFAULT_SHRINK
-    prior_min_std: float = 3.0        # degrees added in quadrature to the static prior
+    # Degrees added in quadrature to the static prior's variances: the torso, head and legs', and
+    # the arms' own (None: the same). The local prior comes from other people, and the arms over the
+    # trunk are barely seen, so a tight prior holds them to other people's arm swing.
+    prior_min_std: float = 5.0
+    prior_min_std_arms: float | None = 20.0
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
@@ -120,6 +136,11 @@ class TrackerSettings:
             raise PftrackError(f"unknown dynamics {self.dynamics!r} (choose {', '.join(DYNAMICS)})")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
+        floors = (self.prior_min_std, self.prior_min_std if self.prior_min_std_arms is None
+                  else self.prior_min_std_arms)
+        if not all(np.isfinite(f) and f > 0.0 for f in floors):
+            raise PftrackError(f"the static prior's floors must be positive degrees, got prior_min_std "
+                               f"{self.prior_min_std} and prior_min_std_arms {self.prior_min_std_arms}")
         if self.coast_frames < 0 or self.coast_gain < 1.0:
             raise PftrackError(f"coasting needs coast_frames >= 0 and coast_gain >= 1, got "
                                f"{self.coast_frames} and {self.coast_gain}")
@@ -233,6 +254,7 @@ class Tracker:
         # kept from the lengths so that any body model (with or without height_px) gives it.
         self._height = float(np.asarray(body.lengths)[[2, 3]].sum() * 2.2)
         # Floor of the partitioned search's diffusion: 0.3 deg, 0.1 % of the stature (about a pixel's tenth).
+        self._prior_floor = _prior_floor(self.settings)
         self._diffusion_floor = np.r_[np.full(N_BONES, 0.3), np.full(N_DOF - N_BONES, 0.001 * self._height)]
 
     # -- the local models ------------------------------------------------------------------
@@ -252,7 +274,7 @@ class Tracker:
         return cand[np.sort(first)][:n]
 
     def _prior(self, rows: np.ndarray):
-        return fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES], min_std=self.settings.prior_min_std)
+        return fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES], min_std=self._prior_floor)
 
     def _fit_dynamics(self, rows: np.ndarray) -> ARModel:
         if self.settings.dynamics == "global":
