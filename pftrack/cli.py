@@ -192,7 +192,7 @@ def cmd_bench_likelihood(args) -> int:
 # -- track -----------------------------------------------------------------------------------
 
 def cmd_track(args) -> int:
-    from .track.tracker import TrackerSettings
+    from .track.tracker import TrackerSettings, prior_floor_settings
     from .progress import for_cli
     from .video import Interrupted, TrackOptions, track_inputs
 
@@ -203,6 +203,8 @@ def cmd_track(args) -> int:
         kw["stage_layers" if args.search == "partitioned" else "layers"] = args.layers
     if args.refine_evals:
         kw["refine_evals"] = args.refine_evals
+    if args.subject_in_database:
+        kw.update(prior_floor_settings(True))
     TrackerSettings(**kw)                                  # refuse bad settings before any input
     opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
@@ -607,6 +609,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--refine-evals", type=_positive_int, metavar="E",
                    help="apf: polish the best particle with E Powell evaluations per frame (default off; "
                         "docs/results.md measures it)")
+    t.add_argument("--subject-in-database", action="store_true",
+                   help="--db holds other trials of the person tracked: the tighter static prior chosen "
+                        "leave-trial-out (default: the wider one for people the database has never seen)")
     t.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     t.add_argument("--fps", type=_positive_float, metavar="F",
                    help="frame rate (default: the video's, else the database's, else 25); a --db at another "

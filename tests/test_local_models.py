@@ -8,6 +8,7 @@ from pftrack.database import MotionDatabase, SequenceInfo
 from pftrack.errors import PftrackError
 from pftrack.local.dynamics import fit_ar2, fit_global_ar2, region_clips
 from pftrack.local.prior import fit_static_prior
+from pftrack.pose import N_JOINT_ANGLES
 from pftrack.local.retrieval import (FrameDistanceCache, RetrievalIndex, chunk_length,
                                      combined_distance, nearest)
 
@@ -133,6 +134,20 @@ def test_per_angle_floor_adds_each_angles_own_variance():
     d3[2] += 20.0
     d1[0] += 20.0
     assert p.energy(d3) < 0.1 * p.energy(d1)
+
+
+def test_tracker_prior_floors_loosen_the_arms_only():
+    from pftrack.pose import BONES
+    from pftrack.track.tracker import TrackerSettings, _prior_floor, prior_floor_settings
+
+    assert _prior_floor(TrackerSettings(**prior_floor_settings(True))) == 3.0      # one floor, as before
+    floor = _prior_floor(TrackerSettings(prior_min_std=4.0, prior_min_std_arms=25.0))
+    arms = [i for i, b in enumerate(BONES[:N_JOINT_ANGLES]) if "arm" in b]
+    assert len(arms) == 4 and np.allclose(floor[arms], 25.0)
+    assert np.allclose(np.delete(floor, arms), 4.0)
+    for bad in ({"prior_min_std": 0.0}, {"prior_min_std_arms": -1.0}, {"prior_min_std": float("nan")}):
+        with pytest.raises(PftrackError, match="floors"):
+            TrackerSettings(**bad)
 
 
 def _simulate_ar2(rng, A, B, n_clips, L, noise=0.3, mu=None):

@@ -20,6 +20,7 @@ from pftrack.io import list_frame_files, natural_key, open_frame_folder, read_ma
 from pftrack.posesio import STATUSES, PoseTable, read_poses_csv, write_poses_csv
 from pftrack.render.shapes import default_shapes, holdout_shape
 from pftrack.sources import default_motions
+from pftrack.track.tracker import PRIOR_FLOORS
 
 ROOT = Path(__file__).resolve().parents[1]
 N_FRAMES = 12
@@ -135,6 +136,8 @@ def test_run_json_fields(case, tracked):
     # --layers counts the layers of each stage of the (default) partitioned search
     assert (s["method"], s["search"], s["dynamics"], s["particles"], s["stage_layers"]) == (
         "apf", "partitioned", "local", 150, 4)
+    # Without --subject-in-database: the wider prior for people the database has never seen.
+    assert (s["prior_min_std"], s["prior_min_std_arms"]) == PRIOR_FLOORS["unseen"]
     assert set(run_["versions"]) >= {"pftrack", "numpy", "scipy", "numba", "opencv"}
     assert len(run_["frame_seconds"]) == N_FRAMES and all(x >= 0 for x in run_["frame_seconds"])
     assert sum(run_["frames_per_status"].values()) == N_FRAMES
@@ -258,10 +261,11 @@ def test_bad_input_one_line_error_exit_2_and_no_output(name, case, tmp_path):
 
 def test_cardboard_body_tracks(case, tmp_path):
     r = run(*track_args(case, tmp_path / "o", "--body", case / "card.json", "--model", "cardboard",
-                        "--method", "apf", "--dynamics", "global"))
+                        "--method", "apf", "--dynamics", "global", "--subject-in-database"))
     assert r.returncode == 0, r.stderr
     run_ = json.loads((tmp_path / "o" / "run.json").read_text())
     assert run_["body"]["kind"] == "cardboard" and run_["settings"]["dynamics"] == "global"
+    assert (run_["settings"]["prior_min_std"], run_["settings"]["prior_min_std_arms"]) == PRIOR_FLOORS["seen"]
     assert np.isfinite(read_poses_csv(tmp_path / "o" / "poses.csv").angles).all()
 
 

@@ -342,7 +342,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
     from ..database import MotionDatabase, build_database
     from ..render.shapes import default_shapes
     from ..sources import motions_from_folders
-    from ..track.tracker import TrackerSettings
+    from ..track.tracker import TrackerSettings, prior_floor_settings
     from . import stats
     from .tuning import TUNING_SEQUENCES
 
@@ -395,7 +395,9 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
 
     over = {k: v for k, v in (("particles", cfg.particles), ("layers", cfg.layers),
                               ("max_evals", cfg.max_evals)) if v is not None}
-    base = asdict(TrackerSettings(**_search_budget(TrackerSettings(), over)))
+    # Leave-trial-out keeps the subject's other trials in the database: the prior floors for that.
+    base = asdict(TrackerSettings(**_search_budget(TrackerSettings(), over),
+                                  **prior_floor_settings(cfg.holdout == "trial")))
     conds = conditions()
     if cfg.conditions:
         conds = [c for c in conds if c["name"] in set(cfg.conditions)]

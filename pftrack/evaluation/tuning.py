@@ -137,6 +137,13 @@ SWEEPS = {
     # people, may overrule the silhouette.
     "robust_k": [0.0, 3.0, 5.0, 8.0],
     "prior_min_std": [3.0, 5.0, 8.0],
+    # The floors of the legs (with torso and head) and of the arms together (2026-12-22).
+    "prior_floors": [{"prior_min_std": 3.0, "prior_min_std_arms": None},
+                     {"prior_min_std": 3.0, "prior_min_std_arms": 10.0},
+                     {"prior_min_std": 3.0, "prior_min_std_arms": 20.0},
+                     {"prior_min_std": 5.0, "prior_min_std_arms": 10.0},
+                     {"prior_min_std": 5.0, "prior_min_std_arms": 20.0},
+                     {"prior_min_std": 5.0, "prior_min_std_arms": 30.0}],
     "dynamics_min_std": [2.0, 4.0],
     # The MAP search (issue 13, docs/tracking.md "Why partitioned"): each value a set of settings.
     "search": [{"method": "optimizer"}, {"search": "flat", "particles": 300, "layers": 5},
@@ -181,10 +188,10 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
     numba thread each (needs ``db_path``); seconds per frame then compare within the run only.
     """
     from ..mocap.load import find_trials
-    from ..track.tracker import TrackerSettings
+    from ..track.tracker import TrackerSettings, prior_floor_settings
 
     subjects = {t.trial: t.subject for folder in _folders(mocap) for t in find_trials(folder)}
-    base = TrackerSettings(method=method)
+    base = TrackerSettings(method=method, **prior_floor_settings(holdout == "trial"))
     plan = [(sweep, value, *_setting(base, sweep, value)) for sweep in sweeps for value in SWEEPS[sweep]]
     n_frames = frames if frames > 0 else None
     if jobs > 1:

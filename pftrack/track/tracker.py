@@ -72,6 +72,20 @@ DYNAMICS = ("local", "global")
 
 _ARM_BONES = ("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm")
 
+# The static prior's floors (degrees: torso, head and legs; arms) by what the database holds of the
+# tracked person, each chosen on training trials under its protocol (docs/tracking.md, "The static
+# prior's floors"). A user's subject is never in the shipped database ("unseen", the default); a
+# database with the person's other trials ("seen", the paper's leave-trial-out) has their own poses
+# in every region, and there the tight prior is the right one.
+PRIOR_FLOORS = {"unseen": (5.0, 20.0), "seen": (3.0, None)}
+
+
+def prior_floor_settings(subject_in_database: bool) -> dict:
+    """The ``TrackerSettings`` fields of the static prior's floors for a database that holds the
+    tracked person's other trials (``True``) or no trial of them (``False``, the default)."""
+    legs, arms = PRIOR_FLOORS["seen" if subject_in_database else "unseen"]
+    return {"prior_min_std": legs, "prior_min_std_arms": arms}
+
 
 def _prior_floor(s) -> float | np.ndarray:
     """The static prior's floor in degrees: one for all angles, or the arms' own."""
@@ -103,10 +117,10 @@ class TrackerSettings:
     ess_fraction: float = DEFAULT_ESS_FRACTION
     diffusion_shrink: float = DEFAULT_SHRINK
     # Degrees added in quadrature to the static prior's variances: the torso, head and legs', and
-    # the arms' own (None: the same). The local prior comes from other people, and the arms over the
-    # trunk are barely seen, so a tight prior holds them to other people's arm swing.
-    prior_min_std: float = 5.0
-    prior_min_std_arms: float | None = 20.0
+    # the arms' own (None: the same); PRIOR_FLOORS["unseen"]. The local prior comes from other people,
+    # and the arms over the trunk are barely seen, so a tight prior holds them to other people's swing.
+    prior_min_std: float = PRIOR_FLOORS["unseen"][0]
+    prior_min_std_arms: float | None = PRIOR_FLOORS["unseen"][1]
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
