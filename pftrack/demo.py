@@ -4,11 +4,17 @@ A walk is sampled from the shipped gait model (with a seed of its own, so it is
 none of the database's walks) and rendered with a body shape that is not among
 the database's 15 (an honest held-out case) into ``DIR/frames/``, its true poses
 into ``DIR/truth.csv``. The frames are then tracked by exactly the job of
-``pftrack track DIR/frames --out DIR`` (:func:`pftrack.video.batch.track_inputs`
-with its defaults: automatic initialisation, the default body model fitted to
-the silhouette, the embedded default database cached in ``DIR/.cache``), which
-writes the outputs of ``pftrack track``; the track is scored against
-``truth.csv`` as ``pftrack evaluate`` does, into ``DIR/report.json``.
+``pftrack track DIR/frames --subject-in-database --out DIR``
+(:func:`pftrack.video.batch.track_inputs` with its defaults: automatic
+initialisation, the default body model fitted to the silhouette, the embedded
+default database cached in ``DIR/.cache``), which writes the outputs of
+``pftrack track``; the track is scored against ``truth.csv`` as ``pftrack
+evaluate`` does, into ``DIR/report.json``. ``--subject-in-database`` because the
+walk comes from the gait model the embedded database's walks are sampled from:
+the database holds walks of the same "person", and the static prior's floors are
+chosen for that case (docs/tracking.md, "The static prior's floors"); a user's
+video is of someone the database has never seen, and ``pftrack track`` defaults
+to the wider floors for that.
 
 Automatic initialisation cannot tell the subject's left from its right in a
 binary side-view silhouette (the swapped pose draws the same silhouette), so the
@@ -58,6 +64,7 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     from .outputs import write_render
     from .render.renderer import render_sequence
     from .render.shapes import holdout_shape
+    from .track.tracker import prior_floor_settings
     from .video import TrackOptions, track_inputs
 
     out = Path(out_dir)
@@ -69,8 +76,10 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
     write_render(out, render_sequence(walk, shape, height_px=height_px),
                  source=f"embedded gait model, seed {seed}")
     t1 = time.perf_counter()
-    opts = TrackOptions(fps=fps, seed=seed, force=True, argv=["demo", "--out", str(out), "--frames",
-                                                              str(n_frames), "--seed", str(seed)])
+    # The walk is drawn from the embedded database's own gait model: the prior of a database
+    # that holds the person (module docstring).
+    opts = TrackOptions(fps=fps, seed=seed, force=True, settings=prior_floor_settings(True),
+                        argv=["demo", "--out", str(out), "--frames", str(n_frames), "--seed", str(seed)])
     summary = track_inputs([out / "frames"], out, opts, warn=warn)
     entry = summary["inputs"][0]
     if entry["status"] != "done":
@@ -92,6 +101,7 @@ def run_demo(out_dir: str | Path, n_frames: int = 90, seed: int = 0, fps: float 
               "virtual_angle_error_deg": round(ev["virtual_angle_error_deg"], 3),
               "frames_until_failure": ev["frames_until_failure"],
               "frames_tracked_per_second": round(n_frames / run["seconds"]["tracking"], 2),
+              "prior_floors": "subject in database (the walk is sampled from the embedded database's gait model)",
               "status": run["frames_per_status"],
               "initialisation": run["initialisation"],
               "database": run["database"],

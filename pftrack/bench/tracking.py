@@ -31,8 +31,10 @@ def run_tracking_benchmark(mocap: str, trial: str, frames: int = 100, repeats: i
     from ..render.shapes import default_shapes, holdout_shape
     from ..sideview import to_camera
     from ..sources import motions_from_folders
-    from ..track.tracker import Tracker, TrackerSettings
+    from ..track.tracker import Tracker, TrackerSettings, prior_floor_settings
 
+    # Only the trial leaves the database, its subject's other trials stay: the prior floors for that.
+    settings = {**prior_floor_settings(True), **settings}
     trials = {t.trial: t for t in find_trials(mocap)}
     if trial not in trials:
         raise PftrackError(f"trial {trial} is not in {mocap}")
