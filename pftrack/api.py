@@ -27,7 +27,7 @@ from .io import open_frame_folder, read_mask
 from .posesio import PoseTable, read_poses_csv, write_poses_csv
 from .render.shapes import default_shapes, holdout_shape
 from .sources import default_motions
-from .track.tracker import TrackerSettings, TrackResult, Tracker
+from .track.tracker import TrackerSettings, TrackResult, Tracker, prior_floor_settings
 from .video.labels import init_states_from_table
 from .video.options import INIT_FRAMES, TrackOptions
 from .video.pipeline import track_input
@@ -37,8 +37,8 @@ __all__ = [
     "CardboardModel", "DeformableModel", "MotionDatabase", "PoseTable", "TrackResult", "Tracker",
     "TrackerSettings", "build_database", "build_from_render", "default_motions", "default_shapes",
     "evaluate_files", "evaluate_tables", "holdout_shape", "init_states_from_table", "load_model",
-    "open_frame_folder", "read_mask", "read_poses_csv", "save_model", "track_folder", "versions",
-    "write_poses_csv",
+    "open_frame_folder", "prior_floor_settings", "read_mask", "read_poses_csv", "save_model", "track_folder",
+    "versions", "write_poses_csv",
 ]
 
 
