@@ -167,7 +167,8 @@ def test_the_frame_after_a_reinitialisation_starts_from_it_at_rest(case, clean):
     masks[18:21] = (np.random.default_rng(0).random(masks[18:21].shape) < 0.15).astype(masks.dtype)
     seen = {}
     db, _ = case
-    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(coast_frames=0), seed=0)
+    # relabel off: the states must be the frame loop's own, not the track-level labels' afterwards.
+    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(coast_frames=0, relabel=False), seed=0)
     res = tr.track(iter(masks), seq.truth[:2], inspect=lambda t, obj, x0, x: seen.setdefault(t, obj))
     after = [t + 1 for t in range(2, len(masks) - 1) if res.status[t] == "reinit"]
     assert after, res.status                     # the noise frames must have forced a re-initialisation
@@ -203,3 +204,40 @@ def test_unseen_shapes_are_outside_the_presets():
     names = [s.name for s in unseen_shapes()]
     assert len(names) == 3 and not presets & set(names)
     assert all(get_shape(n).name == n for n in names)
+
+
+# -- the arms by their coupling to the legs ------------------------------------------------------
+
+def _swinging_walk(n=120, fps=30.0, seed=0):
+    """(n, 16) states of a hand-made walk: thighs +-20 deg and upper arms +-10 deg in antiphase, noise."""
+    rng = np.random.default_rng(seed)
+    ph = 2 * np.pi * 1.0 * np.arange(n) / fps                     # one stride per second
+    s = np.zeros((n, 16))
+    s[:, BONE_INDEX["l_thigh"]], s[:, BONE_INDEX["r_thigh"]] = 20 * np.sin(ph), -20 * np.sin(ph)
+    s[:, BONE_INDEX["l_upper_arm"]], s[:, BONE_INDEX["r_upper_arm"]] = -10 * np.sin(ph), 10 * np.sin(ph)
+    s[:, BONE_INDEX["l_forearm"]], s[:, BONE_INDEX["r_forearm"]] = 15 - 8 * np.sin(ph), 15 + 8 * np.sin(ph)
+    return s + rng.normal(0, 3.0, s.shape) * (np.arange(16) < 14)
+
+
+def test_arms_swinging_against_the_legs_keep_their_labels():
+    from pftrack.track.labels import coupled_arm_labels
+
+    for seed in range(5):
+        assert not coupled_arm_labels(_swinging_walk(seed=seed)).any()
+
+
+def test_arms_that_traded_labels_for_a_stretch_are_found():
+    from pftrack.track.labels import coupled_arm_labels
+
+    s = _swinging_walk(seed=1)
+    s[40:75] = relabel(s[40:75], arms=True)
+    flip = coupled_arm_labels(s)
+    want = np.zeros(len(s), bool)
+    want[40:75] = True
+    # Near a crossing of the thighs or the arms both labellings cost nothing: a few frames of slack.
+    assert np.sum(flip != want) <= 6
+    # The start frames keep the given labels even when the coupling disagrees with them.
+    s2 = _swinging_walk(seed=2)
+    s2[:60] = relabel(s2[:60], arms=True)
+    flip2 = coupled_arm_labels(s2, fixed=2)
+    assert not flip2[:2].any() and flip2[60:].sum() == 0 and flip2[10:50].all()

@@ -43,10 +43,10 @@ def true_tracks(mocap, trials, walks: int, fps: float, frames: int) -> list[np.n
 def run_labels_benchmark(tracks, noise=(0.0, 1.5, 3.0), cuts=(23, 51), fps: float = 30.0,
                          tolerance: int = 2, seed: int = 1, out=print) -> dict:
     """Per limb group, the cases whose exchange (or its absence) was found."""
-    from ..track.labels import GROUPS, consistent_labels, relabel
+    from ..track.labels import GROUPS, consistent_labels, coupled_arm_labels, relabel
 
     rng = np.random.default_rng(seed)
-    found = {g: 0 for g in GROUPS}
+    found = {g: 0 for g in GROUPS} | {"arms_coupling": 0}
     n = 0
     for truth in tracks:
         for sd in noise:
@@ -59,7 +59,9 @@ def run_labels_benchmark(tracks, noise=(0.0, 1.5, 3.0), cuts=(23, 51), fps: floa
                         s[cut:] = relabel(s[cut:], **{g: True})
                         want[cut:] = True
                     found[g] += int(np.sum(consistent_labels(s, g, fps=fps) != want) <= tolerance)
-    for g in GROUPS:
+                    if g == "arms":     # the tracker's arm decision: their coupling to the legs
+                        found["arms_coupling"] += int(np.sum(coupled_arm_labels(s) != want) <= tolerance)
+    for g in found:
         out(f"{g}: exchange found (or correctly none) in {found[g]} of {n} cases "
             f"(noise {', '.join(f'{x:g}' for x in noise)} deg, cuts {', '.join(map(str, cuts))} and none)")
     return {"cases": n, "found": found}

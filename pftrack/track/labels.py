@@ -37,8 +37,9 @@ SWITCH_COST = {"legs": 10.0, "arms": 20.0}
 # The groups the tracker's track-level decision looks at. Not the arms: they swing little and over
 # the trunk they are barely observed, so their estimates jitter about as much as a bounce; on a
 # default-path video test (tests/test_video_track.py) the arms' decision exchanged a correct track's
-# last 8 frames (arm errors 17-25 degrees instead of 2-4). Arms keep the labels they are tracked with
-# and take their labelling by continuity at a re-initialisation.
+# last 8 frames (arm errors 17-25 degrees instead of 2-4). The arms take
+# their labelling by continuity at a re-initialisation, and after the legs' decision by their
+# coupling to the legs (coupled_arm_labels).
 TRACK_GROUPS = ("legs",)
 
 
@@ -139,6 +140,66 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
         if len(frames) >= 3:
             out[frames] = _viterbi(diff[frames], frames.astype(float) / h, frames < fixed,
                                    sigma, cap, switch_cost)
+    return out
+
+
+# The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
+# left-minus-right upper-arm angle correlates with the left-minus-right thigh angle at -0.49 or below,
+# -0.9 to -0.99 typically. Cost of a frame whose arms swing *with* the legs: the product of the two
+# differences over COUPLING_SCALE_DEG2 (10 deg of arm difference against 20 of thighs costs 1).
+COUPLING_SCALE_DEG2 = 200.0
+COUPLING_SWITCH_COST = 10.0
+
+
+def coupled_arm_labels(states: np.ndarray, fixed: int = 2, scale: float = COUPLING_SCALE_DEG2,
+                       switch_cost: float = COUPLING_SWITCH_COST) -> np.ndarray:
+    """Per frame, whether the arms' labels must be exchanged so that they swing against the legs (Viterbi).
+
+    Over the trunk the two arms look alike, so an arm track can trade their labels for a stretch while
+    the motion stays smooth (a smoothness decision, :func:`consistent_labels`, cannot see it). Walking
+    couples them to the legs instead: the arm on the side of the forward leg is back. Each frame's
+    labelling l (0: as tracked, 1: arms exchanged) costs ``max(0, s_l a_t g_t) / scale`` with a_t the
+    left-minus-right upper-arm angle, g_t the left-minus-right thigh angle, s_0 = 1, s_1 = -1; every
+    change of labelling costs ``switch_cost``. Near a crossing of either pair the cost vanishes, so the
+    labels are decided where the swing is clear. Frames without an estimate cost nothing.
+
+    Parameters
+    ----------
+    states : (F, 16) track, legs' labels already decided
+    fixed : frames before ``fixed`` keep their labels (the given start poses)
+    scale : degrees squared
+    switch_cost : float
+
+    Returns
+    -------
+    (F,) bool
+        True where the frame's arm labels should be exchanged.
+    """
+    s = np.asarray(states, float)
+    with np.errstate(invalid="ignore"):
+        a = wrap_deg(s[:, BONE_INDEX["l_upper_arm"]] - s[:, BONE_INDEX["r_upper_arm"]])
+        g = wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]])
+    p = np.nan_to_num(a * g / float(scale))
+    emit = np.stack([np.maximum(p, 0.0), np.maximum(-p, 0.0)], axis=1)     # (F, 2)
+    n = len(s)
+    out = np.zeros(n, bool)
+    if n == 0:
+        return out
+    big = np.inf
+    cost = emit[0].copy()
+    if fixed > 0:
+        cost[1] = big
+    back = np.zeros((n, 2), np.int64)
+    for t in range(1, n):
+        stay, move = cost, cost[::-1] + switch_cost
+        back[t] = np.where(stay <= move, [0, 1], [1, 0])
+        cost = np.minimum(stay, move) + emit[t]
+        if t < fixed:
+            cost[1] = big
+    lab = int(np.argmin(cost))
+    for t in range(n - 1, -1, -1):
+        out[t] = bool(lab)
+        lab = int(back[t, lab])
     return out
 
 

@@ -57,7 +57,7 @@ from ..pose import BONE_INDEX, N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
-from .labels import TRACK_GROUPS, consistent_labels, label_variants, relabel
+from .labels import TRACK_GROUPS, consistent_labels, coupled_arm_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
@@ -584,4 +584,13 @@ def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps:
                 if status[t] == "ok":
                     status[t] = "relabel"
         relabelled[group] = [int(t) for t in np.flatnonzero(flip)]
+    # The arms by their coupling to the (now decided) legs: they swing against them.
+    flip = coupled_arm_labels(S)
+    if flip.any():
+        S[flip] = relabel(S[flip], arms=True)
+        spread[flip] = relabel(spread[flip], arms=True)
+        for t in np.flatnonzero(flip):
+            if status[t] == "ok":
+                status[t] = "relabel"
+    relabelled["arms"] = [int(t) for t in np.flatnonzero(flip)]
     return S, spread, relabelled
