@@ -573,10 +573,12 @@ def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tup
 
 
 def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float):
-    """Apply the track-level labelling decision of each limb group; statuses say where."""
+    """Apply the track-level labelling decisions (legs by smoothness, then the arms by their coupling
+    to the legs); statuses say where."""
     relabelled = {}
-    for group in TRACK_GROUPS:
-        flip = consistent_labels(S, group, fps=fps)
+    for step, group in [("smooth", g) for g in TRACK_GROUPS] + [("coupled", "arms")]:
+        # The coupling step comes last: the arms swing against the legs just decided.
+        flip = consistent_labels(S, group, fps=fps) if step == "smooth" else coupled_arm_labels(S)
         if flip.any():
             S[flip] = relabel(S[flip], **{group: True})
             spread[flip] = relabel(spread[flip], **{group: True})
@@ -584,13 +586,4 @@ def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps:
                 if status[t] == "ok":
                     status[t] = "relabel"
         relabelled[group] = [int(t) for t in np.flatnonzero(flip)]
-    # The arms by their coupling to the (now decided) legs: they swing against them.
-    flip = coupled_arm_labels(S)
-    if flip.any():
-        S[flip] = relabel(S[flip], arms=True)
-        spread[flip] = relabel(spread[flip], arms=True)
-        for t in np.flatnonzero(flip):
-            if status[t] == "ok":
-                status[t] = "relabel"
-    relabelled["arms"] = [int(t) for t in np.flatnonzero(flip)]
     return S, spread, relabelled
