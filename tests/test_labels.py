@@ -241,3 +241,13 @@ def test_arms_that_traded_labels_for_a_stretch_are_found():
     s2[:60] = relabel(s2[:60], arms=True)
     flip2 = coupled_arm_labels(s2, fixed=2)
     assert not flip2[:2].any() and flip2[60:].sum() == 0 and flip2[10:50].all()
+
+
+def test_arm_coupling_is_on_for_the_deformable_model_and_off_for_the_cardboard_one(case):
+    db, seq = case
+    walk = sample_walk(load_default_gait_model(), 4, FPS, np.random.default_rng(3))
+    card = render_validation_sequence(walk, default_shapes()[0], FPS, height_px=200,
+                                      kinds=("cardboard",)).bodies["cardboard"]
+    assert Tracker(db, seq.bodies["deformable"]).settings.couple_arms is True
+    assert Tracker(db, card).settings.couple_arms is False
+    assert Tracker(db, card, TrackerSettings(couple_arms=True)).settings.couple_arms is True

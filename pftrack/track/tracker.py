@@ -134,6 +134,10 @@ class TrackerSettings:
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
     relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
+    # After it, the arms' labels by their swing against the legs (labels.coupled_arm_labels); None:
+    # the deformable model's tracks only. The cardboard model's legs exchange 20-40 % of their frames
+    # leave-subject-out, and arms that follow them got worse (docs/tracking.md, "Labels", step 5).
+    couple_arms: bool | None = None
     repair_start: bool = True         # check each limb of the start poses (start.repair_start_pose)
     reinit_labels: bool = True        # a re-initialised pose takes the labelling that continues the motion
     coast_frames: int = 3             # a lost or incomplete frame is coasted, at most this many in a row; 0: never
@@ -245,6 +249,8 @@ class Tracker:
         self.settings = settings or TrackerSettings()
         if self.settings.weights is None:
             self.settings = replace(self.settings, weights=default_weights(getattr(body, "kind", "deformable")))
+        if self.settings.couple_arms is None:
+            self.settings = replace(self.settings, couple_arms=getattr(body, "kind", "deformable") != "cardboard")
         self.seed = int(seed)
         self.index = RetrievalIndex.build(db)
         if scorer_factory is None:
@@ -473,7 +479,7 @@ class Tracker:
         S, spread = np.array(states), np.array(spreads)
         relabelled = {}
         if s.relabel:
-            S, spread, relabelled = _consistent_track(S, spread, status, float(self.db.fps))
+            S, spread, relabelled = _consistent_track(S, spread, status, float(self.db.fps), s.couple_arms)
         joints = np.full((len(S), 15, 2), np.nan)
         good = np.isfinite(S).all(axis=1)
         if good.any():
@@ -572,11 +578,11 @@ def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tup
     return variants[k], relabel(spread, legs=legs, arms=arms)
 
 
-def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float):
+def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float, couple_arms: bool):
     """Apply the track-level labelling decisions (legs by smoothness, then the arms by their coupling
     to the legs); statuses say where."""
     relabelled = {}
-    for step, group in [("smooth", g) for g in TRACK_GROUPS] + [("coupled", "arms")]:
+    for step, group in [("smooth", g) for g in TRACK_GROUPS] + [("coupled", "arms")] * bool(couple_arms):
         # The coupling step comes last: the arms swing against the legs just decided.
         flip = consistent_labels(S, group, fps=fps) if step == "smooth" else coupled_arm_labels(S)
         if flip.any():
