@@ -185,17 +185,15 @@ def coupled_arm_labels(states: np.ndarray, fixed: int = 2, scale: float = COUPLI
     out = np.zeros(n, bool)
     if n == 0:
         return out
-    big = np.inf
     cost = emit[0].copy()
-    if fixed > 0:
-        cost[1] = big
-    back = np.zeros((n, 2), np.int64)
-    for t in range(1, n):
-        stay, move = cost, cost[::-1] + switch_cost
-        back[t] = np.where(stay <= move, [0, 1], [1, 0])
-        cost = np.minimum(stay, move) + emit[t]
+    back = np.zeros((n, 2), np.int64)         # the labelling of t - 1 that each labelling of t came from
+    for t in range(n):
+        if t > 0:
+            move = cost[::-1] + switch_cost
+            back[t] = np.where(cost <= move, [0, 1], [1, 0])
+            cost = np.minimum(cost, move) + emit[t]
         if t < fixed:
-            cost[1] = big
+            cost[1] = np.inf
     lab = int(np.argmin(cost))
     for t in range(n - 1, -1, -1):
         out[t] = bool(lab)

@@ -53,7 +53,7 @@ from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clip_array
 from ..local.prior import fit_static_prior
 from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
                                RetrievalIndex, nearest)
-from ..pose import BONE_INDEX, N_BONES, N_DOF, N_JOINT_ANGLES
+from ..pose import BONE_TABLE, N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
@@ -70,7 +70,8 @@ SEARCHES = ("partitioned", "flat")
 DYNAMICS = ("local", "global")
 
 
-_ARM_BONES = ("l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm")
+# The joint angles of the arms, from the bone table's parts.
+_ARM_ANGLES = [i for i, b in enumerate(BONE_TABLE[:N_JOINT_ANGLES]) if b.part in ("l_arm", "r_arm")]
 
 # The static prior's floors (degrees: torso, head and legs; arms) by what the database holds of the
 # tracked person, each chosen on training trials under its protocol (docs/tracking.md, "The static
@@ -92,7 +93,7 @@ def _prior_floor(s) -> float | np.ndarray:
     if s.prior_min_std_arms is None:
         return s.prior_min_std
     floor = np.full(N_JOINT_ANGLES, float(s.prior_min_std))
-    floor[[BONE_INDEX[b] for b in _ARM_BONES]] = s.prior_min_std_arms
+    floor[_ARM_ANGLES] = s.prior_min_std_arms
     return floor
 
 
