@@ -189,12 +189,14 @@ def test_identity_overrides_are_typed_and_checked():
         parse_overrides(["no_such_setting=1"])
 
 
-def test_labels_benchmark_finds_the_legs_exchange_on_clean_walks():
+def test_labels_benchmark_finds_the_exchanges_on_clean_walks():
     from pftrack.bench.labels import run_labels_benchmark, true_tracks
 
     tracks = true_tracks([], [], walks=2, fps=30.0, frames=90)
     r = run_labels_benchmark(tracks, noise=(0.0,), cuts=(23, 51), out=lambda m: None)
-    assert r["cases"] == 6 and r["found"]["legs"] == 6
+    assert r["cases"] == {"none": 2, "legs": 4, "arms": 4, "both": 4}
+    assert r["found"]["legs_only"] == {"none": 2, "legs": 4}
+    assert r["found"]["joint"]["none"] == 2 and r["found"]["joint"]["legs"] == 4
 
 
 def test_unseen_shapes_are_outside_the_presets():
@@ -208,7 +210,7 @@ def test_unseen_shapes_are_outside_the_presets():
 
 # -- the arms by their coupling to the legs ------------------------------------------------------
 
-def _swinging_walk(n=120, fps=30.0, seed=0):
+def _swinging_walk(n=120, fps=30.0, seed=0, noise=3.0):
     """(n, 16) states of a hand-made walk: thighs +-20 deg and upper arms +-10 deg in antiphase, noise."""
     rng = np.random.default_rng(seed)
     ph = 2 * np.pi * 1.0 * np.arange(n) / fps                     # one stride per second
@@ -216,31 +218,36 @@ def _swinging_walk(n=120, fps=30.0, seed=0):
     s[:, BONE_INDEX["l_thigh"]], s[:, BONE_INDEX["r_thigh"]] = 20 * np.sin(ph), -20 * np.sin(ph)
     s[:, BONE_INDEX["l_upper_arm"]], s[:, BONE_INDEX["r_upper_arm"]] = -10 * np.sin(ph), 10 * np.sin(ph)
     s[:, BONE_INDEX["l_forearm"]], s[:, BONE_INDEX["r_forearm"]] = 15 - 8 * np.sin(ph), 15 + 8 * np.sin(ph)
-    return s + rng.normal(0, 3.0, s.shape) * (np.arange(16) < 14)
+    return s + rng.normal(0, noise, s.shape) * (np.arange(16) < 14)
 
 
 def test_arms_swinging_against_the_legs_keep_their_labels():
-    from pftrack.track.labels import coupled_arm_labels
+    from pftrack.track.labels import joint_labels
 
+    clean = _swinging_walk(noise=0.0)
+    thighs = np.abs(clean[:, BONE_INDEX["l_thigh"]] - clean[:, BONE_INDEX["r_thigh"]])
     for seed in range(5):
-        assert not coupled_arm_labels(_swinging_walk(seed=seed)).any()
+        legs, arms = joint_labels(_swinging_walk(seed=seed))
+        # A lone frame at a crossing of the thighs may go either way: there both labellings agree.
+        assert not arms.any() and (thighs[legs] < 10.0).all()
 
 
 def test_arms_that_traded_labels_for_a_stretch_are_found():
-    from pftrack.track.labels import coupled_arm_labels
+    from pftrack.track.labels import joint_labels
 
-    s = _swinging_walk(seed=1)
+    truth = _walk_states()
+    s = truth + np.random.default_rng(1).normal(0, 1.5, truth.shape) * (np.arange(16) < 14)
     s[40:75] = relabel(s[40:75], arms=True)
-    flip = coupled_arm_labels(s)
+    legs, arms = joint_labels(s)
     want = np.zeros(len(s), bool)
     want[40:75] = True
-    # Near a crossing of the thighs or the arms both labellings cost nothing: a few frames of slack.
-    assert np.sum(flip != want) <= 6
+    # Near a crossing of the thighs or the arms both labellings cost little: a few frames of slack.
+    assert np.sum(arms != want) <= 6 and not legs.any()
     # The start frames keep the given labels even when the coupling disagrees with them.
-    s2 = _swinging_walk(seed=2)
+    s2 = truth + np.random.default_rng(2).normal(0, 1.5, truth.shape) * (np.arange(16) < 14)
     s2[:60] = relabel(s2[:60], arms=True)
-    flip2 = coupled_arm_labels(s2, fixed=2)
-    assert not flip2[:2].any() and flip2[60:].sum() == 0 and flip2[10:50].all()
+    legs2, arms2 = joint_labels(s2, fixed=2)
+    assert not arms2[:2].any() and arms2[60:].sum() == 0 and arms2[10:50].all() and not legs2.any()
 
 
 def test_arm_coupling_is_on_for_the_deformable_model_and_off_for_the_cardboard_one(case):
@@ -251,3 +258,87 @@ def test_arm_coupling_is_on_for_the_deformable_model_and_off_for_the_cardboard_o
     assert Tracker(db, seq.bodies["deformable"]).settings.couple_arms is True
     assert Tracker(db, card).settings.couple_arms is False
     assert Tracker(db, card, TrackerSettings(couple_arms=True)).settings.couple_arms is True
+
+
+# -- legs and arms decided together ---------------------------------------------------------------
+
+def _joint_cost(s, legs, arms, sigma=4.0, cap=25.0, legs_switch=15.0, arm_weight=0.5, arms_switch=15.0,
+                scale=200.0):
+    """The joint decision's cost of one labelling, written out frame by frame from its docstring."""
+    def wrap(a):
+        return (a + 180.0) % 360.0 - 180.0
+
+    pairs = {"legs": (("l_thigh", "r_thigh"), ("l_shin", "r_shin")),
+             "arms": (("l_upper_arm", "r_upper_arm"), ("l_forearm", "r_forearm"))}
+
+    def diffs(x, group):
+        return np.array([wrap(x[BONE_INDEX[p]] - x[BONE_INDEX[q]]) for p, q in pairs[group]]) / np.sqrt(2)
+
+    total = 0.0
+    x = [relabel(s[t], legs=bool(legs[t]), arms=bool(arms[t])) for t in range(len(s))]
+    for t in range(len(s)):
+        g = wrap(x[t][BONE_INDEX["l_thigh"]] - x[t][BONE_INDEX["r_thigh"]])
+        a = wrap(x[t][BONE_INDEX["l_upper_arm"]] - x[t][BONE_INDEX["r_upper_arm"]])
+        total += max(0.0, a * g) / scale
+        if t >= 1:
+            total += legs_switch * (legs[t] != legs[t - 1]) + arms_switch * (arms[t] != arms[t - 1])
+        if t >= 2:
+            for group, w in (("legs", 1.0), ("arms", arm_weight)):
+                r = diffs(x[t], group) - 2 * diffs(x[t - 1], group) + diffs(x[t - 2], group)
+                total += w * min(float(r @ r) / sigma ** 2, cap)
+    return total
+
+
+def test_joint_decision_is_the_minimum_over_every_labelling():
+    """Brute force over the 4^7 labellings of a short track with labels traded in both groups."""
+    import itertools
+
+    from pftrack.track.labels import joint_labels
+
+    for trial in range(3):
+        s = _swinging_walk(n=9, seed=trial)
+        s[5:] = relabel(s[5:], legs=bool(trial % 2), arms=trial > 0)
+        legs, arms = joint_labels(s, fixed=2)
+        best = min(_joint_cost(s, (0, 0) + lg, (0, 0) + am)
+                   for lg in itertools.product((0, 1), repeat=7) for am in itertools.product((0, 1), repeat=7))
+        assert not legs[:2].any() and not arms[:2].any()
+        assert _joint_cost(s, legs.astype(int), arms.astype(int)) == pytest.approx(best, abs=1e-9)
+
+
+@pytest.mark.parametrize("legs_cut,arms_cut", [(None, None), (23, None), (None, 51), (51, 51), (23, 60)])
+def test_joint_decision_undoes_exchanges_of_either_group(legs_cut, arms_cut):
+    from pftrack.track.labels import joint_labels
+
+    truth = _walk_states()
+    s = truth + np.random.default_rng(4).normal(0, 1.5, truth.shape) * (np.arange(16) < 14)
+    want_l, want_a = np.zeros(len(s), bool), np.zeros(len(s), bool)
+    if legs_cut is not None:
+        s[legs_cut:] = relabel(s[legs_cut:], legs=True)
+        want_l[legs_cut:] = True
+    if arms_cut is not None:
+        s[arms_cut:] = relabel(s[arms_cut:], arms=True)
+        want_a[arms_cut:] = True
+    legs, arms = joint_labels(s)
+    assert np.sum(legs != want_l) <= 2 and np.sum(arms != want_a) <= 2
+
+
+def test_joint_decision_at_120_fps_samples_a_30_fps_grid():
+    from pftrack.track.labels import joint_labels
+
+    truth = _walk_states(n=240, fps=120.0)
+    s = truth + np.random.default_rng(5).normal(0, 1.0, truth.shape) * (np.arange(16) < 14)
+    s[130:] = relabel(s[130:], legs=True, arms=True)
+    legs, arms = joint_labels(s, fps=120.0)
+    want = np.arange(len(s)) >= 130
+    assert np.sum(legs != want) <= 4 and np.sum(arms != want) <= 4     # one 30 fps sample step
+
+
+def test_joint_decision_spans_unknown_frames():
+    from pftrack.track.labels import joint_labels
+
+    truth = _walk_states()
+    s = truth.copy()
+    s[40:] = relabel(s[40:], legs=True)
+    s[39:42] = np.nan        # the exchange happened inside a gap
+    legs, arms = joint_labels(s)
+    assert legs[42:].all() and not legs[:39].any() and not arms.any()

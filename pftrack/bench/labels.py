@@ -4,10 +4,12 @@
 [--walks 4] [--noise 0 1.5 3] [--cuts 23 51] [--fps 30]``
 
 Each true track (CMU trials projected to the side view, and walks sampled from the embedded
-gait model) gets i.i.d. noise on its angles and, from a cut frame on, the labels of one limb
-group exchanged (or no exchange). :func:`pftrack.track.labels.consistent_labels` must
-find the frames to exchange back; a case counts as found when at most ``tolerance`` frames
-are decided otherwise (at a crossing both labellings agree, so the exact frame is moot).
+gait model) gets i.i.d. noise on its angles and, from a cut frame on, the labels of the legs,
+the arms or both exchanged (or no exchange). The tracker's decision
+(:func:`pftrack.track.labels.joint_labels`) must find the frames to exchange back; a case
+counts as found when at most ``tolerance`` frames of each group are decided otherwise (at a
+crossing both labellings agree, so the exact frame is moot). The legs-only decision
+(:func:`pftrack.track.labels.consistent_labels`) is scored beside it.
 """
 
 from __future__ import annotations
@@ -40,31 +42,44 @@ def true_tracks(mocap, trials, walks: int, fps: float, frames: int) -> list[np.n
     return out
 
 
+CASES = {"none": (False, False), "legs": (True, False), "arms": (False, True), "both": (True, True)}
+
+
 def run_labels_benchmark(tracks, noise=(0.0, 1.5, 3.0), cuts=(23, 51), fps: float = 30.0,
                          tolerance: int = 2, seed: int = 1, out=print) -> dict:
-    """Per limb group, the cases whose exchange (or its absence) was found."""
-    from ..track.labels import GROUPS, consistent_labels, coupled_arm_labels, relabel
+    """Per case (no exchange, legs, arms or both exchanged from a cut on), the tracks whose exchange
+    (or its absence) each decision found.
+
+    Returns ``{"cases": {case: n}, "found": {decision: {case: n}}}`` with the decisions ``joint``
+    (:func:`~pftrack.track.labels.joint_labels`, the tracker's for the deformable model; both groups
+    within ``tolerance`` frames) and ``legs_only`` (:func:`~pftrack.track.labels.consistent_labels`
+    on the legs, the cardboard model's; cases without an arms' exchange).
+    """
+    from ..track.labels import consistent_labels, joint_labels, relabel
 
     rng = np.random.default_rng(seed)
-    found = {g: 0 for g in GROUPS} | {"arms_coupling": 0}
-    n = 0
+    cases = {c: 0 for c in CASES}
+    found = {"joint": dict.fromkeys(CASES, 0), "legs_only": {"none": 0, "legs": 0}}
     for truth in tracks:
         for sd in noise:
-            for cut in (None, *cuts):
-                n += 1
-                for g in GROUPS:
+            for case, (legs, arms) in CASES.items():
+                for cut in ((None,) if case == "none" else cuts):
+                    cases[case] += 1
                     s = truth + rng.normal(0, sd, truth.shape) * (np.arange(truth.shape[1]) < 14)
                     want = np.zeros(len(s), bool)
                     if cut is not None:
-                        s[cut:] = relabel(s[cut:], **{g: True})
+                        s[cut:] = relabel(s[cut:], legs=legs, arms=arms)
                         want[cut:] = True
-                    found[g] += int(np.sum(consistent_labels(s, g, fps=fps) != want) <= tolerance)
-                    if g == "arms":     # the tracker's arm decision: their coupling to the legs
-                        found["arms_coupling"] += int(np.sum(coupled_arm_labels(s) != want) <= tolerance)
-    for g in found:
-        out(f"{g}: exchange found (or correctly none) in {found[g]} of {n} cases "
-            f"(noise {', '.join(f'{x:g}' for x in noise)} deg, cuts {', '.join(map(str, cuts))} and none)")
-    return {"cases": n, "found": found}
+                    got_legs, got_arms = joint_labels(s, fps=fps)
+                    found["joint"][case] += int(np.sum(got_legs != (want & legs)) <= tolerance
+                                                and np.sum(got_arms != (want & arms)) <= tolerance)
+                    if case in found["legs_only"]:
+                        found["legs_only"][case] += int(
+                            np.sum(consistent_labels(s, "legs", fps=fps) != want) <= tolerance)
+    for decision, per_case in found.items():
+        out(f"{decision}: " + ", ".join(f"{c} {k} of {cases[c]}" for c, k in per_case.items())
+            + f" (noise {', '.join(f'{x:g}' for x in noise)} deg, cuts {', '.join(map(str, cuts))})")
+    return {"cases": cases, "found": found}
 
 
 def main(argv=None) -> int:

@@ -11,7 +11,10 @@ tools follow from that:
   group, of where the labels must be exchanged so that the limbs move smoothly.
   A tracker that let the legs "bounce" off each other where they really crossed
   (or jumped to the exchanged pose after a loss) leaves a large second difference
-  at that frame; exchanging the labels of the frames after it removes it.
+  at that frame; exchanging the labels of the frames after it removes it;
+- :func:`joint_labels`, the same decision over the legs' and the arms' labels
+  together, with the arms' swing against the legs as a third cue: the tracker's
+  decision for the deformable model.
 """
 
 from __future__ import annotations
@@ -34,15 +37,6 @@ GROUPS = {
 DEFAULT_SIGMA_DEG = 4.0
 DEFAULT_CAP = 25.0
 SWITCH_COST = {"legs": 10.0, "arms": 20.0}
-# The groups the tracker's track-level decision looks at. Not the arms: they swing little and over
-# the trunk they are barely observed, so their estimates jitter about as much as a bounce; on a
-# default-path video test (tests/test_video_track.py) the arms' decision exchanged a correct track's
-# last 8 frames (arm errors 17-25 degrees instead of 2-4). The arms take
-# their labelling by continuity at a re-initialisation, and after the legs' decision by their
-# coupling to the legs (coupled_arm_labels).
-TRACK_GROUPS = ("legs",)
-
-
 def swap_index(group: str) -> np.ndarray:
     """(16,) state index that exchanges the left and right bones of ``group`` (``legs`` or ``arms``)."""
     idx = np.arange(N_DOF)
@@ -90,6 +84,13 @@ def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (wrap_deg(y0 - y1) - v2 * (t0 - t1)) / (t0 - t1)
 
 
+def _limb_differences(s: np.ndarray, group: str) -> np.ndarray:
+    """(F, 2) left-minus-right differences of the group's two limb angles, over sqrt(2)."""
+    (l1, r1), (l2, r2) = [(BONE_INDEX[a], BONE_INDEX[b]) for a, b in GROUPS[group][:2]]
+    with np.errstate(invalid="ignore"):
+        return np.stack([wrap_deg(s[:, l1] - s[:, r1]), wrap_deg(s[:, l2] - s[:, r2])], axis=1) / np.sqrt(2.0)
+
+
 def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float = 30.0,
                       sigma: float = DEFAULT_SIGMA_DEG, cap: float = DEFAULT_CAP,
                       switch_cost: float | None = None) -> np.ndarray:
@@ -127,9 +128,14 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     s = np.asarray(states, float)
     out = np.zeros(len(s), bool)
     switch_cost = SWITCH_COST[group] if switch_cost is None else float(switch_cost)
-    (l1, r1), (l2, r2) = [(BONE_INDEX[a], BONE_INDEX[b]) for a, b in GROUPS[group][:2]]
-    with np.errstate(invalid="ignore"):
-        diff = np.stack([wrap_deg(s[:, l1] - s[:, r1]), wrap_deg(s[:, l2] - s[:, r2])], axis=1) / np.sqrt(2.0)
+    diff = _limb_differences(s, group)
+    for frames, h, fixed_k in _phases(s, fps, fixed):
+        out[frames] = _viterbi(diff[frames], frames.astype(float) / h, fixed_k, sigma, cap, switch_cost)
+    return out
+
+
+def _phases(s: np.ndarray, fps: float, fixed: int):
+    """Per phase of the 30 fps sampling grid: the known frames (3 at least), the step h, which are fixed."""
     known = np.isfinite(s).all(axis=1)
     h = max(1, int(round(float(fps) / 30.0)))
     # Every phase needs its own anchor: its first two samples keep their labels, so the first
@@ -138,67 +144,7 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     for phase in range(h):
         frames = np.flatnonzero(known & (np.arange(len(s)) % h == phase))
         if len(frames) >= 3:
-            out[frames] = _viterbi(diff[frames], frames.astype(float) / h, frames < fixed,
-                                   sigma, cap, switch_cost)
-    return out
-
-
-# The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
-# left-minus-right upper-arm angle correlates with the left-minus-right thigh angle at -0.49 or below,
-# -0.9 to -0.99 typically. Cost of a frame whose arms swing *with* the legs: the product of the two
-# differences over COUPLING_SCALE_DEG2 (10 deg of arm difference against 20 of thighs costs 1).
-COUPLING_SCALE_DEG2 = 200.0
-COUPLING_SWITCH_COST = 10.0
-
-
-def coupled_arm_labels(states: np.ndarray, fixed: int = 2, scale: float = COUPLING_SCALE_DEG2,
-                       switch_cost: float = COUPLING_SWITCH_COST) -> np.ndarray:
-    """Per frame, whether the arms' labels must be exchanged so that they swing against the legs (Viterbi).
-
-    Over the trunk the two arms look alike, so an arm track can trade their labels for a stretch while
-    the motion stays smooth (a smoothness decision, :func:`consistent_labels`, cannot see it). Walking
-    couples them to the legs instead: the arm on the side of the forward leg is back. Each frame's
-    labelling l (0: as tracked, 1: arms exchanged) costs ``max(0, s_l a_t g_t) / scale`` with a_t the
-    left-minus-right upper-arm angle, g_t the left-minus-right thigh angle, s_0 = 1, s_1 = -1; every
-    change of labelling costs ``switch_cost``. Near a crossing of either pair the cost vanishes, so the
-    labels are decided where the swing is clear. Frames without an estimate cost nothing.
-
-    Parameters
-    ----------
-    states : (F, 16) track, legs' labels already decided
-    fixed : frames before ``fixed`` keep their labels (the given start poses)
-    scale : degrees squared
-    switch_cost : float
-
-    Returns
-    -------
-    (F,) bool
-        True where the frame's arm labels should be exchanged.
-    """
-    s = np.asarray(states, float)
-    with np.errstate(invalid="ignore"):
-        a = wrap_deg(s[:, BONE_INDEX["l_upper_arm"]] - s[:, BONE_INDEX["r_upper_arm"]])
-        g = wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]])
-    p = np.nan_to_num(a * g / float(scale))
-    emit = np.stack([np.maximum(p, 0.0), np.maximum(-p, 0.0)], axis=1)     # (F, 2)
-    n = len(s)
-    out = np.zeros(n, bool)
-    if n == 0:
-        return out
-    cost = emit[0].copy()
-    back = np.zeros((n, 2), np.int64)         # the labelling of t - 1 that each labelling of t came from
-    for t in range(n):
-        if t > 0:
-            move = cost[::-1] + switch_cost
-            back[t] = np.where(cost <= move, [0, 1], [1, 0])
-            cost = np.minimum(cost, move) + emit[t]
-        if t < fixed:
-            cost[1] = np.inf
-    lab = int(np.argmin(cost))
-    for t in range(n - 1, -1, -1):
-        out[t] = bool(lab)
-        lab = int(back[t, lab])
-    return out
+            yield frames, h, frames < fixed
 
 
 def _viterbi(d: np.ndarray, t: np.ndarray, fixed: np.ndarray, sigma: float, cap: float,
@@ -234,3 +180,102 @@ def _viterbi(d: np.ndarray, t: np.ndarray, fixed: np.ndarray, sigma: float, cap:
         pair = back[k, pair]
         labels[k - 2] = pair // 2
     return labels
+
+
+# The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
+# left-minus-right upper-arm angle correlates with the left-minus-right thigh angle at -0.49 or below,
+# -0.9 to -0.99 typically. Cost of a frame whose arms swing *with* the legs: the product of the two
+# differences over COUPLING_SCALE_DEG2 (10 deg of arm difference against 20 of thighs costs 1).
+COUPLING_SCALE_DEG2 = 200.0
+# The arms' smoothness weighs half the legs' (over the trunk their estimates jitter about as much as
+# a bounce), and a change of either group's labels costs the same: where both groups jumped, the
+# coupling, not a cheaper switch, must say which one to exchange. Chosen on truth tracks with
+# exchanges of either group cut in and noise added (python -m pftrack.bench.labels,
+# docs/tracking.md "Labels").
+JOINT_ARM_WEIGHT = 0.5
+JOINT_SWITCH_COST = 15.0
+
+
+def _triple_costs(d: np.ndarray, t: np.ndarray, k: int, sigma: float, cap: float) -> np.ndarray:
+    """(2, 2, 2) capped second-difference cost of samples k-2, k-1, k with labels (a, b, c)."""
+    sign = np.array([1.0, -1.0])
+    y0 = sign[None, None, :, None] * d[k]
+    y1 = sign[None, :, None, None] * d[k - 1]
+    y2 = sign[:, None, None, None] * d[k - 2]
+    r = _second_difference((y0, y1, y2), (t[k], t[k - 1], t[k - 2]))
+    return np.minimum(np.sum(r * r, axis=-1) / sigma ** 2, cap)
+
+
+def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
+                 sigma: float = DEFAULT_SIGMA_DEG, cap: float = DEFAULT_CAP,
+                 legs_switch: float = JOINT_SWITCH_COST, arm_weight: float = JOINT_ARM_WEIGHT,
+                 arms_switch: float = JOINT_SWITCH_COST,
+                 coupling_scale: float = COUPLING_SCALE_DEG2) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, whether the legs' and the arms' labels must be exchanged, decided together (Viterbi).
+
+    The legs-only decision (:func:`consistent_labels`) cannot tell a bounce of the legs
+    from a thigh estimate that lagged for a few frames (under a coat, say) and then
+    caught up: both leave one large second difference. The arms can: a real exchange of
+    the legs' labels that the arms do not follow makes them swing *with* the legs from
+    there on, and exchanging both makes the arms jump. So the hidden state of a frame
+    is the pair (legs' labelling, arms' labelling), and its cost is the legs' capped
+    smoothness cost (as :func:`consistent_labels`), ``arm_weight`` times the arms',
+    the coupling cost ``max(0, a g) / coupling_scale`` of a frame whose arms swing
+    with the legs (a, g: the left-minus-right upper-arm and thigh angles after both
+    labellings; near a crossing of either pair it vanishes) and the switch costs of
+    each group. Samples every ``round(fps / 30)`` frames, one Viterbi
+    per phase; the coupling of a phase's sample stands for its ``h`` frames.
+
+    Parameters
+    ----------
+    states : (F, 16) track (NaN rows where unknown)
+    fixed : int
+        Frames before ``fixed`` keep their labels (at a step h > 1, at least 2h).
+    fps : float
+    sigma, cap : float
+        Second-difference noise (degrees) and the cap of one sample's cost.
+    legs_switch, arms_switch : float
+        Cost of a change of either group's labelling.
+    arm_weight : float
+        Weight of the arms' smoothness cost against the legs'.
+    coupling_scale : float
+        Degrees squared.
+
+    Returns
+    -------
+    legs, arms : (F,) bool
+        True where the frame's labels of that group should be exchanged.
+    """
+    s = np.asarray(states, float)
+    n = len(s)
+    legs_out, arms_out = np.zeros(n, bool), np.zeros(n, bool)
+    dl, da = _limb_differences(s, "legs"), _limb_differences(s, "arms")
+    with np.errstate(invalid="ignore"):
+        p = np.nan_to_num(wrap_deg(s[:, BONE_INDEX["l_upper_arm"]] - s[:, BONE_INDEX["r_upper_arm"]])
+                          * wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]]) / coupling_scale)
+    # State q = 2 * legs + arms; the coupling's sign flips with either labelling.
+    q_legs, q_arms = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+    parity = np.where((q_legs + q_arms) % 2 == 0, 1.0, -1.0)
+    switch = (legs_switch * (q_legs[:, None] != q_legs[None, :])
+              + arms_switch * (q_arms[:, None] != q_arms[None, :]))          # (4 from, 4 to)
+    for frames, h, fixed_k in _phases(s, fps, fixed):
+        t, dl_p, da_p = frames.astype(float) / h, dl[frames], da[frames]
+        unary = h * np.maximum(parity[None, :] * p[frames, None], 0.0)      # (K, 4)
+        unary[fixed_k, 1:] = np.inf                                         # fixed: as given
+        # cost[a, b]: best cost of the labellings up to samples k-2 (a) and k-1 (b).
+        cost = unary[0][:, None] + unary[1][None, :] + switch
+        back = np.zeros((len(frames), 4, 4), np.int64)
+        for k in range(2, len(frames)):
+            lc, ac = _triple_costs(dl_p, t, k, sigma, cap), _triple_costs(da_p, t, k, sigma, cap)
+            trip = (lc[q_legs[:, None, None], q_legs[None, :, None], q_legs[None, None, :]]
+                    + arm_weight * ac[q_arms[:, None, None], q_arms[None, :, None], q_arms[None, None, :]])
+            total = cost[:, :, None] + trip                                   # (a, b, c)
+            back[k] = np.argmin(total, axis=0)
+            cost = np.min(total, axis=0) + switch + unary[k][None, :]
+        b, c = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        lab = np.zeros(len(frames), np.int64)
+        lab[-1], lab[-2] = c, b
+        for k in range(len(frames) - 1, 1, -1):
+            lab[k - 2] = back[k, lab[k - 1], lab[k]]
+        legs_out[frames], arms_out[frames] = q_legs[lab] == 1, q_arms[lab] == 1
+    return legs_out, arms_out

@@ -57,7 +57,7 @@ from ..pose import BONE_TABLE, N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
-from .labels import TRACK_GROUPS, consistent_labels, coupled_arm_labels, label_variants, relabel
+from .labels import consistent_labels, joint_labels, label_variants, relabel
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
@@ -580,12 +580,14 @@ def _continuous_labels(obj: Objective, x: np.ndarray, spread: np.ndarray) -> tup
 
 
 def _consistent_track(S: np.ndarray, spread: np.ndarray, status: list[str], fps: float, couple_arms: bool):
-    """Apply the track-level labelling decisions (legs by smoothness, then the arms by their coupling
-    to the legs); statuses say where."""
+    """Apply the track-level labelling decision (legs and arms together, or the legs alone);
+    statuses say where."""
+    if couple_arms:
+        flips = dict(zip(("legs", "arms"), joint_labels(S, fps=fps)))
+    else:
+        flips = {"legs": consistent_labels(S, "legs", fps=fps)}
     relabelled = {}
-    for step, group in [("smooth", g) for g in TRACK_GROUPS] + [("coupled", "arms")] * bool(couple_arms):
-        # The coupling step comes last: the arms swing against the legs just decided.
-        flip = consistent_labels(S, group, fps=fps) if step == "smooth" else coupled_arm_labels(S)
+    for group, flip in flips.items():
         if flip.any():
             S[flip] = relabel(S[flip], **{group: True})
             spread[flip] = relabel(spread[flip], **{group: True})
