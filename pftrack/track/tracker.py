@@ -29,9 +29,10 @@ The left/right labels (docs/tracking.md, "Labels") are kept by three named steps
 - **labels by continuity** at a re-initialisation: of the four labellings of the
   re-initialised pose, the one the frame's full objective (with the dynamics
   from the last estimates) prefers (:func:`_continuous_labels`);
-- **track-level labels** after the last frame: a Viterbi decision over the legs'
-  labels for the whole track (:func:`.labels.consistent_labels`); frames it exchanged
-  are ``relabel`` and listed in ``TrackResult.labels``.
+- **track-level labels** after the last frame: a Viterbi decision over the legs' and
+  the arms' labels together for the whole track (:func:`.labels.joint_labels`; the
+  legs' alone, :func:`.labels.consistent_labels`, for the cardboard model); frames it
+  exchanged are ``relabel`` and listed in ``TrackResult.labels``.
 
 The local priors are Huber-robust (``robust_k``): learned from other people, they
 must not overrule a pose the silhouette clearly supports.
@@ -134,10 +135,11 @@ class TrackerSettings:
     lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
     lost_window: int = 10
-    relabel: bool = True              # track-level left/right decision (labels.consistent_labels)
-    # After it, the arms' labels by their swing against the legs (labels.coupled_arm_labels); None:
-    # the deformable model's tracks only. The cardboard model's legs exchange 20-40 % of their frames
-    # leave-subject-out, and arms that follow them got worse (docs/tracking.md, "Labels", step 5).
+    relabel: bool = True              # track-level left/right decision (labels.joint_labels)
+    # Whether that decision takes the arms too, coupled to the legs (labels.joint_labels), or the legs
+    # alone (labels.consistent_labels); None: by body kind, the deformable model's tracks only. The
+    # cardboard model's legs exchange 20-40 % of their frames leave-subject-out, and arms that follow
+    # them got worse (docs/tracking.md, "Labels", step 4).
     couple_arms: bool | None = None
     repair_start: bool = True         # check each limb of the start poses (start.repair_start_pose)
     reinit_labels: bool = True        # a re-initialised pose takes the labelling that continues the motion
@@ -183,7 +185,7 @@ class TrackResult:
     settings : dict
     labels : dict
         What the tracker changed in the labels, for ``run.json``: ``relabelled``,
-        limb group (``legs``) -> frames whose left/right labels the
+        limb group (``legs``, ``arms``) -> frames whose left/right labels the
         track-level decision exchanged (their ``ok`` status becomes ``relabel``);
         ``start_repairs``, the limbs of the start poses that were repaired.
     """
