@@ -37,6 +37,8 @@ GROUPS = {
 DEFAULT_SIGMA_DEG = 4.0
 DEFAULT_CAP = 25.0
 SWITCH_COST = {"legs": 10.0, "arms": 20.0}
+
+
 def swap_index(group: str) -> np.ndarray:
     """(16,) state index that exchanges the left and right bones of ``group`` (``legs`` or ``arms``)."""
     idx = np.arange(N_DOF)
