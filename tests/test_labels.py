@@ -278,8 +278,7 @@ def _joint_cost(s, legs, arms, sigma=4.0, cap=25.0, legs_switch=15.0, arm_weight
     x = [relabel(s[t], legs=bool(legs[t]), arms=bool(arms[t])) for t in range(len(s))]
     for t in range(len(s)):
         g = wrap(x[t][BONE_INDEX["l_thigh"]] - x[t][BONE_INDEX["r_thigh"]])
-        a = (wrap(x[t][BONE_INDEX["l_upper_arm"]] - x[t][BONE_INDEX["r_upper_arm"]])
-             + wrap(x[t][BONE_INDEX["l_forearm"]] - x[t][BONE_INDEX["r_forearm"]])) / 2
+        a = wrap(x[t][BONE_INDEX["l_upper_arm"]] - x[t][BONE_INDEX["r_upper_arm"]])
         total += max(0.0, a * g) / scale
         if t >= 1:
             total += legs_switch * (legs[t] != legs[t - 1]) + arms_switch * (arms[t] != arms[t - 1])

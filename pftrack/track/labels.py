@@ -184,12 +184,10 @@ def _viterbi(d: np.ndarray, t: np.ndarray, fixed: np.ndarray, sigma: float, cap:
     return labels
 
 
-# The arms swing against the legs: over the true side-view tracks of the 42 CMU walks of ../shared
-# (bench.labels.true_tracks, 120 disjoint 30-frame windows) the left-minus-right thigh angle correlates
-# with the left-minus-right upper-arm angle at -0.83 or below (median -0.97), with the forearm's at
-# -0.79 or below (-0.95). The forearms swing about twice as far, so the arms' difference of the coupling
-# is the mean of the two (-0.84, -0.97). Cost of a frame whose arms swing *with* the legs: the product
-# of that and the thighs' difference over COUPLING_SCALE_DEG2 (10 deg against 20 costs 1).
+# The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
+# left-minus-right upper-arm angle correlates with the left-minus-right thigh angle at -0.49 or below,
+# -0.9 to -0.99 typically. Cost of a frame whose arms swing *with* the legs: the product of the two
+# differences over COUPLING_SCALE_DEG2 (10 deg of arm difference against 20 of thighs costs 1).
 COUPLING_SCALE_DEG2 = 200.0
 # The arms' smoothness weighs half the legs' (over the trunk their estimates jitter about as much as
 # a bounce), and a change of either group's labels costs the same: where both groups jumped, the
@@ -225,9 +223,9 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
     is the pair (legs' labelling, arms' labelling), and its cost is the legs' capped
     smoothness cost (as :func:`consistent_labels`), ``arm_weight`` times the arms',
     the coupling cost ``max(0, a g) / coupling_scale`` of a frame whose arms swing
-    with the legs (a: the mean of the left-minus-right upper-arm and forearm angles,
-    g: the left-minus-right thigh angle, after both labellings; near a crossing of
-    either pair it vanishes) and the switch costs of each group. Samples every ``round(fps / 30)`` frames, one Viterbi
+    with the legs (a, g: the left-minus-right upper-arm and thigh angles after both
+    labellings; near a crossing of either pair it vanishes) and the switch costs of
+    each group. Samples every ``round(fps / 30)`` frames, one Viterbi
     per phase; the coupling of a phase's sample stands for its ``h`` frames.
 
     Parameters
@@ -254,8 +252,9 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
     n = len(s)
     legs_out, arms_out = np.zeros(n, bool), np.zeros(n, bool)
     dl, da = _limb_differences(s, "legs"), _limb_differences(s, "arms")
-    # The differences are over sqrt(2): the arms' mean is da.sum / sqrt(2), the thighs' dl[:, 0] * sqrt(2).
-    p = np.nan_to_num(da.sum(axis=1) * dl[:, 0] / coupling_scale)
+    with np.errstate(invalid="ignore"):
+        p = np.nan_to_num(wrap_deg(s[:, BONE_INDEX["l_upper_arm"]] - s[:, BONE_INDEX["r_upper_arm"]])
+                          * wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]]) / coupling_scale)
     # State q = 2 * legs + arms; the coupling's sign flips with either labelling.
     q_legs, q_arms = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
     parity = np.where((q_legs + q_arms) % 2 == 0, 1.0, -1.0)
