@@ -198,14 +198,15 @@ JOINT_ARM_WEIGHT = 0.5
 JOINT_SWITCH_COST = 15.0
 
 
-def _triple_costs(d: np.ndarray, t: np.ndarray, k: int, sigma: float, cap: float) -> np.ndarray:
-    """(2, 2, 2) capped second-difference cost of samples k-2, k-1, k with labels (a, b, c)."""
-    sign = np.array([1.0, -1.0])
-    y0 = sign[None, None, :, None] * d[k]
-    y1 = sign[None, :, None, None] * d[k - 1]
-    y2 = sign[:, None, None, None] * d[k - 2]
-    r = _second_difference((y0, y1, y2), (t[k], t[k - 1], t[k - 2]))
-    return np.minimum(np.sum(r * r, axis=-1) / sigma ** 2, cap)
+def _triple_costs(d: np.ndarray, t: np.ndarray, sigma: float, cap: float) -> np.ndarray:
+    """(K - 2, 2, 2, 2) capped second-difference cost of samples k-2, k-1, k with labels (a, b, c)."""
+    sign = np.array([1.0, -1.0])[:, None, None]                      # a label flips the (K, 2) differences
+    y0 = sign[None, None, :] * d[None, None, None, 2:]
+    y1 = sign[None, :, None] * d[None, None, None, 1:-1]
+    y2 = sign[:, None, None] * d[None, None, None, :-2]
+    r = _second_difference((y0, y1, y2), (t[None, None, None, 2:, None], t[None, None, None, 1:-1, None],
+                                          t[None, None, None, :-2, None]))
+    return np.moveaxis(np.minimum(np.sum(r * r, axis=-1) / sigma ** 2, cap), -1, 0)
 
 
 def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
@@ -267,11 +268,12 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
         # cost[a, b]: best cost of the labellings up to samples k-2 (a) and k-1 (b).
         cost = unary[0][:, None] + unary[1][None, :] + switch
         back = np.zeros((len(frames), 4, 4), np.int64)
+        lc, ac = _triple_costs(dl_p, t, sigma, cap), _triple_costs(da_p, t, sigma, cap)
+        # trip[k - 2, a, b, c]: the smoothness cost of the pair states a, b, c of samples k-2, k-1, k.
+        trip = (lc[:, q_legs[:, None, None], q_legs[None, :, None], q_legs[None, None, :]]
+                + arm_weight * ac[:, q_arms[:, None, None], q_arms[None, :, None], q_arms[None, None, :]])
         for k in range(2, len(frames)):
-            lc, ac = _triple_costs(dl_p, t, k, sigma, cap), _triple_costs(da_p, t, k, sigma, cap)
-            trip = (lc[q_legs[:, None, None], q_legs[None, :, None], q_legs[None, None, :]]
-                    + arm_weight * ac[q_arms[:, None, None], q_arms[None, :, None], q_arms[None, None, :]])
-            total = cost[:, :, None] + trip                                   # (a, b, c)
+            total = cost[:, :, None] + trip[k - 2]                            # (a, b, c)
             back[k] = np.argmin(total, axis=0)
             cost = np.min(total, axis=0) + switch + unary[k][None, :]
         b, c = np.unravel_index(int(np.argmin(cost)), cost.shape)
