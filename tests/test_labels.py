@@ -342,3 +342,29 @@ def test_joint_decision_spans_unknown_frames():
     s[39:42] = np.nan        # the exchange happened inside a gap
     legs, arms = joint_labels(s)
     assert legs[42:].all() and not legs[:39].any() and not arms.any()
+
+
+def test_legs_decision_is_the_minimum_over_every_labelling():
+    """Brute force over the 2^8 labellings of a short noisy track with the legs exchanged midway."""
+    import itertools
+
+    def wrap(a):
+        return (a + 180.0) % 360.0 - 180.0
+
+    def cost(s, lab, sigma=4.0, cap=25.0, switch=10.0):
+        d = np.array([[wrap(x[BONE_INDEX["l_thigh"]] - x[BONE_INDEX["r_thigh"]]),
+                       wrap(x[BONE_INDEX["l_shin"]] - x[BONE_INDEX["r_shin"]])] for x in s]) / np.sqrt(2)
+        d = d * np.where(np.asarray(lab)[:, None] == 1, -1.0, 1.0)
+        total = switch * float(np.sum(np.diff(lab) != 0))
+        for t in range(2, len(s)):
+            r = d[t] - 2 * d[t - 1] + d[t - 2]
+            total += min(float(r @ r) / sigma ** 2, cap)
+        return total
+
+    truth = _walk_states()
+    for start in (20, 44):
+        s = truth[start:start + 10] + np.random.default_rng(start).normal(0, 2.0, (10, 16)) * (np.arange(16) < 14)
+        s[6:] = relabel(s[6:], legs=True)
+        got = consistent_labels(s, "legs").astype(int)
+        best = min(cost(s, (0, 0) + lab) for lab in itertools.product((0, 1), repeat=8))
+        assert got[:2].sum() == 0 and cost(s, got) == pytest.approx(best, abs=1e-9)

@@ -86,6 +86,17 @@ def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (wrap_deg(y0 - y1) - v2 * (t0 - t1)) / (t0 - t1)
 
 
+def _triple_costs(d: np.ndarray, t: np.ndarray, sigma: float, cap: float) -> np.ndarray:
+    """(K - 2, 2, 2, 2) capped second-difference cost of samples k-2, k-1, k with labels (a, b, c)."""
+    sign = np.array([1.0, -1.0])[:, None, None]                      # a label flips the (K, 2) differences
+    y0 = sign[None, None, :] * d[None, None, None, 2:]
+    y1 = sign[None, :, None] * d[None, None, None, 1:-1]
+    y2 = sign[:, None, None] * d[None, None, None, :-2]
+    r = _second_difference((y0, y1, y2), (t[None, None, None, 2:, None], t[None, None, None, 1:-1, None],
+                                          t[None, None, None, :-2, None]))
+    return np.moveaxis(np.minimum(np.sum(r * r, axis=-1) / sigma ** 2, cap), -1, 0)
+
+
 def _limb_differences(s: np.ndarray, group: str) -> np.ndarray:
     """(F, 2) left-minus-right differences of the group's two limb angles, over sqrt(2)."""
     (l1, r1), (l2, r2) = [(BONE_INDEX[a], BONE_INDEX[b]) for a, b in GROUPS[group][:2]]
@@ -131,8 +142,12 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     out = np.zeros(len(s), bool)
     switch_cost = SWITCH_COST[group] if switch_cost is None else float(switch_cost)
     diff = _limb_differences(s, group)
+    switch = switch_cost * (1.0 - np.eye(2))
     for frames, h, fixed_k in _phases(s, fps, fixed):
-        out[frames] = _viterbi(diff[frames], frames.astype(float) / h, fixed_k, sigma, cap, switch_cost)
+        unary = np.zeros((len(frames), 2))
+        unary[fixed_k, 1] = np.inf                                          # fixed: as given
+        out[frames] = _viterbi(_triple_costs(diff[frames], frames.astype(float) / h, sigma, cap),
+                               unary, switch) == 1
     return out
 
 
@@ -149,39 +164,25 @@ def _phases(s: np.ndarray, fps: float, fixed: int):
             yield frames, h, frames < fixed
 
 
-def _viterbi(d: np.ndarray, t: np.ndarray, fixed: np.ndarray, sigma: float, cap: float,
-             switch_cost: float) -> np.ndarray:
-    """Labels (K,) minimising the capped second-difference cost of ``d`` (K, 2) flipped where l = 1."""
-    n = len(d)
-    y = (d, -d)
-    cost = np.full(4, np.inf)                    # pair state 2 * l_{k-1} + l_k
-    for a in (0, 1):
-        for b in (0, 1):
-            if not ((a and fixed[0]) or (b and fixed[1])):
-                cost[2 * a + b] = switch_cost * (a != b)
-    back = np.zeros((n, 4), np.int64)
+def _viterbi(trip: np.ndarray, unary: np.ndarray, switch: np.ndarray) -> np.ndarray:
+    """The sequence of states (K,) of least total cost, second order (Viterbi over pairs of states).
+
+    ``trip[k - 2, a, b, c]`` costs states a, b, c at samples k-2, k-1, k; ``unary[k, c]`` state c at
+    sample k (inf: not allowed); ``switch[b, c]`` a step from b to c. Ties go to the lower state.
+    """
+    n, m = unary.shape
+    cost = unary[0][:, None] + unary[1][None, :] + switch           # cost[a, b]: samples k-2, k-1
+    back = np.zeros((n, m, m), np.int64)
     for k in range(2, n):
-        new = np.full(4, np.inf)
-        for b in (0, 1):
-            for c in (0, 1):
-                if c and fixed[k]:
-                    continue
-                for a in (0, 1):
-                    prev = 2 * a + b
-                    if not np.isfinite(cost[prev]):
-                        continue
-                    r = _second_difference((y[c][k], y[b][k - 1], y[a][k - 2]), (t[k], t[k - 1], t[k - 2]))
-                    e = cost[prev] + min(float(r @ r) / sigma ** 2, cap) + switch_cost * (b != c)
-                    if e < new[2 * b + c]:
-                        new[2 * b + c], back[k, 2 * b + c] = e, prev
-        cost = new
-    pair = int(np.argmin(cost))
-    labels = np.zeros(n, bool)
-    labels[n - 1], labels[n - 2] = pair % 2, pair // 2
+        total = cost[:, :, None] + trip[k - 2]                       # (a, b, c)
+        back[k] = np.argmin(total, axis=0)
+        cost = np.min(total, axis=0) + switch + unary[k][None, :]
+    b, c = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    states = np.zeros(n, np.int64)
+    states[-1], states[-2] = c, b
     for k in range(n - 1, 1, -1):
-        pair = back[k, pair]
-        labels[k - 2] = pair // 2
-    return labels
+        states[k - 2] = back[k, states[k - 1], states[k]]
+    return states
 
 
 # The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
@@ -196,17 +197,6 @@ COUPLING_SCALE_DEG2 = 200.0
 # docs/tracking.md "Labels").
 JOINT_ARM_WEIGHT = 0.5
 JOINT_SWITCH_COST = 15.0
-
-
-def _triple_costs(d: np.ndarray, t: np.ndarray, sigma: float, cap: float) -> np.ndarray:
-    """(K - 2, 2, 2, 2) capped second-difference cost of samples k-2, k-1, k with labels (a, b, c)."""
-    sign = np.array([1.0, -1.0])[:, None, None]                      # a label flips the (K, 2) differences
-    y0 = sign[None, None, :] * d[None, None, None, 2:]
-    y1 = sign[None, :, None] * d[None, None, None, 1:-1]
-    y2 = sign[:, None, None] * d[None, None, None, :-2]
-    r = _second_difference((y0, y1, y2), (t[None, None, None, 2:, None], t[None, None, None, 1:-1, None],
-                                          t[None, None, None, :-2, None]))
-    return np.moveaxis(np.minimum(np.sum(r * r, axis=-1) / sigma ** 2, cap), -1, 0)
 
 
 def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
@@ -265,21 +255,10 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
         t, dl_p, da_p = frames.astype(float) / h, dl[frames], da[frames]
         unary = h * np.maximum(parity[None, :] * p[frames, None], 0.0)      # (K, 4)
         unary[fixed_k, 1:] = np.inf                                         # fixed: as given
-        # cost[a, b]: best cost of the labellings up to samples k-2 (a) and k-1 (b).
-        cost = unary[0][:, None] + unary[1][None, :] + switch
-        back = np.zeros((len(frames), 4, 4), np.int64)
         lc, ac = _triple_costs(dl_p, t, sigma, cap), _triple_costs(da_p, t, sigma, cap)
         # trip[k - 2, a, b, c]: the smoothness cost of the pair states a, b, c of samples k-2, k-1, k.
         trip = (lc[:, q_legs[:, None, None], q_legs[None, :, None], q_legs[None, None, :]]
                 + arm_weight * ac[:, q_arms[:, None, None], q_arms[None, :, None], q_arms[None, None, :]])
-        for k in range(2, len(frames)):
-            total = cost[:, :, None] + trip[k - 2]                            # (a, b, c)
-            back[k] = np.argmin(total, axis=0)
-            cost = np.min(total, axis=0) + switch + unary[k][None, :]
-        b, c = np.unravel_index(int(np.argmin(cost)), cost.shape)
-        lab = np.zeros(len(frames), np.int64)
-        lab[-1], lab[-2] = c, b
-        for k in range(len(frames) - 1, 1, -1):
-            lab[k - 2] = back[k, lab[k - 1], lab[k]]
+        lab = _viterbi(trip, unary, switch)
         legs_out[frames], arms_out[frames] = q_legs[lab] == 1, q_arms[lab] == 1
     return legs_out, arms_out
