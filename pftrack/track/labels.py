@@ -185,10 +185,11 @@ def _viterbi(trip: np.ndarray, unary: np.ndarray, switch: np.ndarray) -> np.ndar
     return states
 
 
-# The arms swing against the legs: in every CMU walk of ../shared (42 trials, 30-frame windows) the
-# left-minus-right upper-arm angle correlates with the left-minus-right thigh angle at -0.49 or below,
-# -0.9 to -0.99 typically. Cost of a frame whose arms swing *with* the legs: the product of the two
-# differences over COUPLING_SCALE_DEG2 (10 deg of arm difference against 20 of thighs costs 1).
+# The arms swing against the legs: over the true side-view tracks of the 42 CMU walks of ../shared
+# (bench.labels.true_tracks, 120 disjoint 30-frame windows) the left-minus-right upper-arm angle
+# correlates with the left-minus-right thigh angle at -0.83 or below, median -0.97. Cost of a frame
+# whose arms swing *with* the legs: the product of the two differences over COUPLING_SCALE_DEG2
+# (10 deg of arm difference against 20 of thighs costs 1).
 COUPLING_SCALE_DEG2 = 200.0
 # The arms' smoothness weighs half the legs' (over the trunk their estimates jitter about as much as
 # a bounce), and a change of either group's labels costs the same: where both groups jumped, the
