@@ -262,30 +262,37 @@ def test_arm_coupling_is_on_for_the_deformable_model_and_off_for_the_cardboard_o
 
 # -- legs and arms decided together ---------------------------------------------------------------
 
-def _joint_cost(s, legs, arms, sigma=4.0, cap=25.0, legs_switch=15.0, arm_weight=0.5, arms_switch=15.0,
-                scale=200.0):
+def _wrap(a):
+    return (a + 180.0) % 360.0 - 180.0
+
+
+_PAIRS = {"legs": (("l_thigh", "r_thigh"), ("l_shin", "r_shin")),
+          "arms": (("l_upper_arm", "r_upper_arm"), ("l_forearm", "r_forearm"))}
+
+
+def _diffs(x, group):
+    """A pose's two left-minus-right limb differences of ``group``, over sqrt(2) (the decisions' scale)."""
+    return np.array([_wrap(x[BONE_INDEX[p]] - x[BONE_INDEX[q]]) for p, q in _PAIRS[group]]) / np.sqrt(2)
+
+
+def _smoothness(x, t, sigma=4.0, cap=25.0, group="legs"):
+    """The capped second-difference cost of samples t-2, t-1, t of the relabelled poses ``x``."""
+    r = _diffs(x[t], group) - 2 * _diffs(x[t - 1], group) + _diffs(x[t - 2], group)
+    return min(float(r @ r) / sigma ** 2, cap)
+
+
+def _joint_cost(s, legs, arms, legs_switch=15.0, arm_weight=0.5, arms_switch=15.0, scale=200.0):
     """The joint decision's cost of one labelling, written out frame by frame from its docstring."""
-    def wrap(a):
-        return (a + 180.0) % 360.0 - 180.0
-
-    pairs = {"legs": (("l_thigh", "r_thigh"), ("l_shin", "r_shin")),
-             "arms": (("l_upper_arm", "r_upper_arm"), ("l_forearm", "r_forearm"))}
-
-    def diffs(x, group):
-        return np.array([wrap(x[BONE_INDEX[p]] - x[BONE_INDEX[q]]) for p, q in pairs[group]]) / np.sqrt(2)
-
     total = 0.0
     x = [relabel(s[t], legs=bool(legs[t]), arms=bool(arms[t])) for t in range(len(s))]
     for t in range(len(s)):
-        g = wrap(x[t][BONE_INDEX["l_thigh"]] - x[t][BONE_INDEX["r_thigh"]])
-        a = wrap(x[t][BONE_INDEX["l_upper_arm"]] - x[t][BONE_INDEX["r_upper_arm"]])
+        g = _wrap(x[t][BONE_INDEX["l_thigh"]] - x[t][BONE_INDEX["r_thigh"]])
+        a = _wrap(x[t][BONE_INDEX["l_upper_arm"]] - x[t][BONE_INDEX["r_upper_arm"]])
         total += max(0.0, a * g) / scale
         if t >= 1:
             total += legs_switch * (legs[t] != legs[t - 1]) + arms_switch * (arms[t] != arms[t - 1])
         if t >= 2:
-            for group, w in (("legs", 1.0), ("arms", arm_weight)):
-                r = diffs(x[t], group) - 2 * diffs(x[t - 1], group) + diffs(x[t - 2], group)
-                total += w * min(float(r @ r) / sigma ** 2, cap)
+            total += _smoothness(x, t) + arm_weight * _smoothness(x, t, group="arms")
     return total
 
 
@@ -295,8 +302,9 @@ def test_joint_decision_is_the_minimum_over_every_labelling():
 
     from pftrack.track.labels import joint_labels
 
-    for trial in range(3):
-        s = _swinging_walk(n=9, seed=trial)
+    for trial in range(6):
+        # Noise as large as the swing, so that many labellings are close and the costs' details decide.
+        s = _swinging_walk(n=9, seed=trial, noise=12.0)
         s[5:] = relabel(s[5:], legs=bool(trial % 2), arms=trial > 0)
         legs, arms = joint_labels(s, fixed=2)
         best = min(_joint_cost(s, (0, 0) + lg, (0, 0) + am)
@@ -345,26 +353,37 @@ def test_joint_decision_spans_unknown_frames():
 
 
 def test_legs_decision_is_the_minimum_over_every_labelling():
-    """Brute force over the 2^8 labellings of a short noisy track with the legs exchanged midway."""
+    """Brute force over the 2^8 labellings of short, very noisy tracks with the legs exchanged midway."""
     import itertools
 
-    def wrap(a):
-        return (a + 180.0) % 360.0 - 180.0
-
-    def cost(s, lab, sigma=4.0, cap=25.0, switch=10.0):
-        d = np.array([[wrap(x[BONE_INDEX["l_thigh"]] - x[BONE_INDEX["r_thigh"]]),
-                       wrap(x[BONE_INDEX["l_shin"]] - x[BONE_INDEX["r_shin"]])] for x in s]) / np.sqrt(2)
-        d = d * np.where(np.asarray(lab)[:, None] == 1, -1.0, 1.0)
-        total = switch * float(np.sum(np.diff(lab) != 0))
-        for t in range(2, len(s)):
-            r = d[t] - 2 * d[t - 1] + d[t - 2]
-            total += min(float(r @ r) / sigma ** 2, cap)
-        return total
+    def cost(s, lab, switch=10.0):
+        x = [relabel(s[t], legs=bool(lab[t])) for t in range(len(s))]
+        return switch * float(np.sum(np.diff(lab) != 0)) + sum(_smoothness(x, t) for t in range(2, len(s)))
 
     truth = _walk_states()
-    for start in (20, 44):
-        s = truth[start:start + 10] + np.random.default_rng(start).normal(0, 2.0, (10, 16)) * (np.arange(16) < 14)
+    for start in (20, 32, 44, 56):
+        s = truth[start:start + 10] + np.random.default_rng(start).normal(0, 8.0, (10, 16)) * (np.arange(16) < 14)
         s[6:] = relabel(s[6:], legs=True)
         got = consistent_labels(s, "legs").astype(int)
         best = min(cost(s, (0, 0) + lab) for lab in itertools.product((0, 1), repeat=8))
         assert got[:2].sum() == 0 and cost(s, got) == pytest.approx(best, abs=1e-9)
+
+
+def test_pair_viterbi_is_the_minimum_over_every_state_sequence():
+    """The second-order DP both decisions share, on random costs, against brute force."""
+    import itertools
+
+    from pftrack.track.labels import _viterbi
+
+    rng = np.random.default_rng(8)
+    for m, n in ((2, 7), (4, 5), (3, 6)):
+        trip, unary, switch = rng.random((n - 2, m, m, m)), rng.random((n, m)), rng.random((m, m))
+        unary[0, 1:] = np.inf                       # a fixed first sample
+
+        def cost(q):
+            return (sum(unary[k, q[k]] for k in range(n)) + sum(switch[q[k - 1], q[k]] for k in range(1, n))
+                    + sum(trip[k - 2, q[k - 2], q[k - 1], q[k]] for k in range(2, n)))
+
+        best = min(cost(q) for q in itertools.product(range(m), repeat=n))
+        got = _viterbi(trip, unary, switch)
+        assert got[0] == 0 and cost(tuple(got)) == pytest.approx(best, abs=1e-12)

@@ -244,9 +244,8 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
     n = len(s)
     legs_out, arms_out = np.zeros(n, bool), np.zeros(n, bool)
     dl, da = _limb_differences(s, "legs"), _limb_differences(s, "arms")
-    with np.errstate(invalid="ignore"):
-        p = np.nan_to_num(wrap_deg(s[:, BONE_INDEX["l_upper_arm"]] - s[:, BONE_INDEX["r_upper_arm"]])
-                          * wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]]) / coupling_scale)
+    # The upper arms' and thighs' differences are the first columns of da and dl, each over sqrt(2).
+    p = np.nan_to_num(2.0 * da[:, 0] * dl[:, 0] / coupling_scale)
     # State q = 2 * legs + arms; the coupling's sign flips with either labelling.
     q_legs, q_arms = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
     parity = np.where((q_legs + q_arms) % 2 == 0, 1.0, -1.0)
