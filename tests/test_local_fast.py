@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from pftrack.database import MotionDatabase, SequenceInfo
-from pftrack.local._kernels import (FEATURE_BLOCK, block_features, distinct_chunk_distances,
-                                    feature_distance_blocked, feature_frame_distance2)
+from pftrack.local._kernels import (FEATURE_BLOCK, FEATURE_LEVELS, block_features, distinct_chunk_distances,
+                                    feature_distance_blocked, feature_frame_distance2, quantise_features)
 from pftrack.local.dynamics import (DEFAULT_LAMBDAS, clip_matrices, constant_velocity, fit_ar2,
                                     region_clips)
 from pftrack.local.retrieval import FrameDistanceCache, RetrievalIndex, combined_distance, nearest
@@ -51,12 +51,11 @@ def _pose_distance_reference(db, angles_deg):
 
 
 def _feature_distance_reference(db, feature):
-    """The kernels' exact arithmetic in NumPy: float32 products summed in float64, in order."""
-    f = np.asarray(feature, float)
-    f32 = f.astype(np.float32)
-    dot = np.cumsum((db.features * f32).astype(np.float64), axis=1)[:, -1]
-    sq = np.einsum("ij,ij->i", db.features.astype(float), db.features.astype(float))
-    return np.maximum(sq - 2.0 * dot + f @ f, 0.0)
+    """The kernels' exact arithmetic in NumPy: the stored uint16 levels against the float32
+    feature, float32 squares summed in order along each row."""
+    e = (quantise_features(db.features).astype(np.float32) * np.float32(1.0 / FEATURE_LEVELS)
+         - np.asarray(feature, np.float32))
+    return np.cumsum(e * e, axis=1, dtype=np.float32)[:, -1].astype(np.float64)
 
 
 def _chunk_reference(db, pose_rows, feat_rows):
@@ -90,13 +89,28 @@ def test_distinct_poses_are_shared_by_the_shapes_only():
 @pytest.mark.parametrize("n_rows", [1, FEATURE_BLOCK - 1, FEATURE_BLOCK, 3 * FEATURE_BLOCK + 5])
 def test_blocked_feature_distance_is_bitwise_the_row_kernel_and_the_numpy_sum(n_rows):
     rng = np.random.default_rng(n_rows)
-    feats = rng.random((n_rows, 150)).astype(np.float32)
-    sq = np.einsum("ij,ij->i", feats.astype(float), feats.astype(float))
+    levels = quantise_features(rng.random((n_rows, 150)))
     f = rng.random(150)
-    fast = feature_distance_blocked(block_features(feats), sq, f)
-    assert np.array_equal(fast, feature_frame_distance2(feats, sq, f))
-    dot = np.cumsum((feats * f.astype(np.float32)).astype(np.float64), axis=1)[:, -1]
-    assert np.array_equal(fast, np.maximum(sq - 2.0 * dot + f @ f, 0.0))
+    fast = feature_distance_blocked(block_features(levels), n_rows, f)
+    assert np.array_equal(fast, feature_frame_distance2(levels, f))
+    # The same float32 arithmetic in NumPy, summed in order along each row.
+    e = levels.astype(np.float32) * np.float32(1.0 / FEATURE_LEVELS) - f.astype(np.float32)
+    assert np.array_equal(fast, np.cumsum(e * e, axis=1, dtype=np.float32)[:, -1].astype(np.float64))
+
+
+def test_stored_feature_distance_is_within_its_quantisation_bound_of_the_exact_one():
+    # |sum (e - q)^2 - sum e^2| <= 2 q_max sum |e| + d q_max^2 for per-value errors |q| <= q_max,
+    # plus float32's rounding of the sum; near rows (small e) are where a loose bound would show.
+    rng = np.random.default_rng(3)
+    feats = rng.random((500, 150)).astype(np.float32)
+    f = feats[7] + rng.normal(0, 1e-3, 150)                      # one row very near the query
+    exact = ((feats.astype(np.float64) - f.astype(np.float32)) ** 2).sum(axis=1)
+    got = feature_distance_blocked(block_features(quantise_features(feats)), len(feats), f)
+    q_max = 0.5 / FEATURE_LEVELS + 1e-7                           # half a level, float32's own step
+    e_abs = np.abs(feats.astype(np.float64) - f.astype(np.float32)).sum(axis=1)
+    bound = 2 * q_max * e_abs + 150 * q_max ** 2 + 2e-5 * exact
+    assert np.all(np.abs(got - exact) <= bound)
+    assert np.argmin(got) == 7 and np.all(got >= 0)
 
 
 def test_distinct_chunk_kernel_equals_per_row_chunks():

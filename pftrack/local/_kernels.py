@@ -71,24 +71,52 @@ def chunk_distances(pose_ring: np.ndarray, pose_slots: np.ndarray, feat_ring: np
     return dx, ds
 
 
+#: Levels of the stored features: each value in [0, 1] is kept as round(v * FEATURE_LEVELS) in a
+#: uint16, a step of 1.5e-5. The per-frame distance to every row reads the whole table, so its size
+#: is its cost: 16 bits are half the memory traffic of float32 (docs/performance.md, "Feature
+#: distances"), and the squared distances move by at most ~1e-4 of their value.
+FEATURE_LEVELS = 65535
+
+
+def quantise_features(features: np.ndarray) -> np.ndarray:
+    """(N, d) features in [0, 1] as uint16 levels (see :data:`FEATURE_LEVELS`)."""
+    f = np.asarray(features, dtype=np.float64)
+    return np.round(np.clip(f, 0.0, 1.0) * FEATURE_LEVELS).astype(np.uint16)
+
+
+def dequantise_features(levels: np.ndarray) -> np.ndarray:
+    """The float64 feature values the uint16 ``levels`` stand for."""
+    return np.asarray(levels, dtype=np.float64) / FEATURE_LEVELS
+
+
+def _query_f32(feature: np.ndarray, d: int) -> np.ndarray:
+    f = np.ascontiguousarray(feature, dtype=np.float32)
+    if f.shape != (d,):
+        raise ValueError(f"feature must have {d} values, got shape {f.shape}")
+    return f
+
+
 @numba.njit(parallel=True, cache=True)
-def _feature_distance_kernel(features, feat_sq, f, f_sq, out):
-    # Squared distance by the expanded dot product, like the NumPy reference;
-    # in numba (not BLAS) so the retrieval's kernels share one thread pool
-    # instead of two pools spinning against each other on two cores.
-    n, d = features.shape
+def _feature_distance_kernel(levels, scale, f, out):
+    # The difference form in float32 (no cancellation, unlike |a|^2 - 2ab + |b|^2): each row's
+    # terms summed in order, as the blocked kernel sums them.
+    n, d = levels.shape
     for i in numba.prange(n):
-        dot = 0.0
+        acc = np.float32(0.0)
         for a in range(d):
-            dot += features[i, a] * f[a]
-        out[i] = max(feat_sq[i] - 2.0 * dot + f_sq, 0.0)
+            e = np.float32(levels[i, a]) * scale - f[a]
+            acc += e * e
+        out[i] = acc
 
 
-def feature_frame_distance2(features: np.ndarray, feat_sq: np.ndarray, feature: np.ndarray) -> np.ndarray:
-    """Squared Euclidean distance of one feature to every row of ``features``: (N,)."""
-    f = np.ascontiguousarray(feature, dtype=np.float64)
-    out = np.empty(features.shape[0])
-    _feature_distance_kernel(features, feat_sq, f.astype(features.dtype), float(f @ f), out)
+def feature_frame_distance2(levels: np.ndarray, feature: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distance of one feature to every row of uint16 ``levels``: (N,) float64.
+
+    Row by row, in parallel over the rows: the bitwise reference of :func:`feature_distance_blocked`.
+    """
+    out = np.empty(levels.shape[0])
+    _feature_distance_kernel(np.ascontiguousarray(levels), np.float32(1.0 / FEATURE_LEVELS),
+                             _query_f32(feature, levels.shape[1]), out)
     return out
 
 
@@ -100,7 +128,7 @@ def block_features(features: np.ndarray, block: int = FEATURE_BLOCK) -> np.ndarr
 
     With the rows innermost, the distance kernel's inner loop runs over ``block``
     independent sums with unit stride (it vectorises) while each row's own sum
-    keeps the order of a row-by-row dot product, so the result is bit-identical.
+    keeps the order of a row-by-row sum, so the result is bit-identical.
     """
     n, d = features.shape
     nb = (n + block - 1) // block
@@ -110,10 +138,10 @@ def block_features(features: np.ndarray, block: int = FEATURE_BLOCK) -> np.ndarr
 
 
 @numba.njit(cache=True)
-def _feature_distance_blocked_kernel(blocks, feat_sq, f, f_sq, out):
+def _feature_distance_blocked_kernel(blocks, scale, f, out):
     nb, d, bs = blocks.shape
     n = out.shape[0]
-    acc = np.empty(bs)
+    acc = np.empty(bs, np.float32)
     for b in range(nb):
         acc[:] = 0.0
         blk = blocks[b]
@@ -121,29 +149,26 @@ def _feature_distance_blocked_kernel(blocks, feat_sq, f, f_sq, out):
             fa = f[a]
             row = blk[a]
             for r in range(bs):
-                # float32 product accumulated in float64, as in _feature_distance_kernel.
-                acc[r] += row[r] * fa
+                e = np.float32(row[r]) * scale - fa
+                acc[r] += e * e
         lo = b * bs
         for r in range(min(bs, n - lo)):
-            out[lo + r] = max(feat_sq[lo + r] - 2.0 * acc[r] + f_sq, 0.0)
+            out[lo + r] = acc[r]
 
 
-def feature_distance_blocked(blocks: np.ndarray, feat_sq: np.ndarray, feature: np.ndarray) -> np.ndarray:
-    """Squared Euclidean distance of one feature to every row, from :func:`block_features` blocks: (N,).
+def feature_distance_blocked(blocks: np.ndarray, n: int, feature: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distance of one feature to each of the first ``n`` rows: (n,) float64.
 
-    Bit-identical to :func:`feature_frame_distance2` on the unblocked rows.
+    ``blocks`` are uint16 levels (:func:`quantise_features`) in :func:`block_features` layout.
+    Bit-identical to :func:`feature_frame_distance2` on the unblocked levels.
     """
-    if blocks.ndim != 3 or not blocks.flags.c_contiguous:
-        raise ValueError("blocks must be a C-contiguous (n_blocks, d, block) array from block_features")
-    n = len(feat_sq)
+    if blocks.ndim != 3 or not blocks.flags.c_contiguous or blocks.dtype != np.uint16:
+        raise ValueError("blocks must be a C-contiguous uint16 (n_blocks, d, block) array from block_features")
     if blocks.shape[0] * blocks.shape[2] < n:
-        raise ValueError(f"blocks hold {blocks.shape[0] * blocks.shape[2]} rows, feat_sq {n}")
-    f = np.ascontiguousarray(feature, dtype=np.float64)
-    if f.shape != (blocks.shape[1],):
-        raise ValueError(f"feature must have {blocks.shape[1]} values, got shape {f.shape}")
-    out = np.empty(n)
-    _feature_distance_blocked_kernel(blocks, np.ascontiguousarray(feat_sq, np.float64),
-                                     f.astype(blocks.dtype), float(f @ f), out)
+        raise ValueError(f"blocks hold {blocks.shape[0] * blocks.shape[2]} rows, not {n}")
+    out = np.empty(int(n))
+    _feature_distance_blocked_kernel(blocks, np.float32(1.0 / FEATURE_LEVELS),
+                                     _query_f32(feature, blocks.shape[1]), out)
     return out
 
 

@@ -29,8 +29,9 @@ import numpy as np
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..pose import N_JOINT_ANGLES
-from ._kernels import (block_features, chunk_distances, combined_minmax, distinct_chunk_distances,
-                       distinct_pose_distance, feature_distance_blocked, feature_frame_distance2)
+from ._kernels import (block_features, chunk_distances, combined_minmax, dequantise_features,
+                       distinct_chunk_distances, distinct_pose_distance, feature_distance_blocked,
+                       feature_frame_distance2, quantise_features)
 
 DEFAULT_ALPHA = 0.8
 DEFAULT_REGION_SIZE = 60
@@ -49,13 +50,13 @@ class RetrievalIndex:
     ----------
     cos, sin : (U, 10) float64, of the joint angles of the U distinct database poses
     pose_of_row : (N,) int64, distinct pose of each row (rows with bit-identical angles share one)
-    features : (N, 150) float32 (half the memory traffic of float64 for the
-        per-frame matrix-vector product; the features are in [0, 1])
-    feat_sq : (N,) float64 squared norms of the features
+    features : (N, 150) float32, the database's features (in [0, 1])
+    feature_levels : (N, 150) uint16, the features as the distances read them
+        (:func:`~pftrack.local._kernels.quantise_features`: a quarter of float64's memory traffic)
     seq_start : (N,) int64, first row of each row's sequence; the row j frames
         before i in its sequence is max(i - j, seq_start[i]) (clamped at the start)
     k : chunk length
-    feature_blocks : the features in :func:`~pftrack.local._kernels.block_features` layout
+    feature_blocks : ``feature_levels`` in :func:`~pftrack.local._kernels.block_features` layout
         (rows innermost), for the per-frame distance kernel
     chunk_poses : (C, k) int64, distinct pose at lag j (0 = the row) of each distinct chunk
     chunk_of_row : (N,) int64, distinct chunk of each row
@@ -65,7 +66,7 @@ class RetrievalIndex:
     sin: np.ndarray
     pose_of_row: np.ndarray
     features: np.ndarray
-    feat_sq: np.ndarray
+    feature_levels: np.ndarray
     seq_start: np.ndarray
     k: int
     feature_blocks: np.ndarray
@@ -87,11 +88,11 @@ class RetrievalIndex:
         a = np.deg2rad(joint[first].astype(np.float64))
         feats = np.ascontiguousarray(db.features, dtype=np.float32)
         starts = np.array([s.start for s in db.sequences], dtype=np.int64)[db.seq]
-        f64 = feats.astype(np.float64)
+        levels = quantise_features(feats)
         pose_of_row = pose_of_row.astype(np.int64).ravel()
         chunk_of_row, chunk_poses = _distinct_chunks(pose_of_row, starts, k)
-        return cls(np.cos(a), np.sin(a), pose_of_row, feats, np.einsum("ij,ij->i", f64, f64), starts, k,
-                   block_features(feats), chunk_poses, chunk_of_row)
+        return cls(np.cos(a), np.sin(a), pose_of_row, feats, levels, starts, k,
+                   block_features(levels), chunk_poses, chunk_of_row)
 
     def distinct_pose_distance(self, angles_deg: np.ndarray) -> np.ndarray:
         """Eq. (6) between one pose (10 joint angles, degrees) and every distinct database pose: (U,)."""
@@ -111,17 +112,21 @@ class RetrievalIndex:
         return np.sqrt(np.clip(2.0 - 2.0 * c, 0.0, None)).mean(axis=1)
 
     def feature_frame_distance2(self, feature: np.ndarray) -> np.ndarray:
-        """Squared Euclidean distance between one 150-bin feature and every row's: (N,)."""
-        return feature_distance_blocked(self.feature_blocks, self.feat_sq, feature)
+        """Squared Euclidean distance between one 150-bin feature and every row's: (N,).
+
+        The rows' features as stored (uint16 levels) and the sums in float32: within ~1e-4 of
+        the float64 distance to ``features`` (tests/test_local_fast.py bounds it).
+        """
+        return feature_distance_blocked(self.feature_blocks, len(self.seq_start), feature)
 
     def feature_frame_distance2_rows(self, feature: np.ndarray) -> np.ndarray:
         """:meth:`feature_frame_distance2` by the row-by-row kernel (the blocked one's bitwise reference)."""
-        return feature_frame_distance2(self.features, self.feat_sq, feature)
+        return feature_frame_distance2(self.feature_levels, feature)
 
     def feature_frame_distance2_numpy(self, feature: np.ndarray) -> np.ndarray:
-        """NumPy reference of :meth:`feature_frame_distance2`."""
-        f = np.asarray(feature, dtype=np.float64)
-        return np.clip(self.feat_sq - 2.0 * (self.features.astype(np.float64) @ f) + f @ f, 0.0, None)
+        """NumPy reference of :meth:`feature_frame_distance2`, in float64 on the stored levels."""
+        f = np.asarray(feature, dtype=np.float32).astype(np.float64)
+        return ((dequantise_features(self.feature_levels) - f) ** 2).sum(axis=1)
 
     def chunk_distances(self, pose_frames: list[np.ndarray],
                         feature_frames: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -140,14 +145,14 @@ class RetrievalIndex:
             Mean pose distance over the chunk and Euclidean chunk feature distance.
         """
         self._check_chunk(pose_frames, feature_frames)
-        P = np.ascontiguousarray(np.array(pose_frames, dtype=np.float64).reshape(-1, len(self.feat_sq)))
+        P = np.ascontiguousarray(np.array(pose_frames, dtype=np.float64).reshape(-1, len(self.seq_start)))
         S = np.ascontiguousarray(np.array(feature_frames, dtype=np.float64))
         return chunk_distances(P, np.arange(len(P)), S, np.arange(len(S)), self.seq_start)
 
     def chunk_distances_numpy(self, pose_frames, feature_frames):
         """NumPy reference of :meth:`chunk_distances` (the kernel's test compares the two)."""
         self._check_chunk(pose_frames, feature_frames)
-        rows = np.arange(len(self.feat_sq))
+        rows = np.arange(len(self.seq_start))
         dx = np.zeros(len(rows))
         ds2 = np.zeros(len(rows))
         for frames, acc in ((pose_frames, dx), (feature_frames, ds2)):
@@ -212,7 +217,7 @@ class FrameDistanceCache:
 
     def __init__(self, index: RetrievalIndex):
         self.index = index
-        n = len(index.feat_sq)
+        n = len(index.seq_start)
         self._pose_ring = np.zeros((index.k, len(index.cos)))  # per distinct pose
         self._feat_ring = np.zeros((index.k, n))
         self._has_pose: set[int] = set()

@@ -32,9 +32,10 @@ import numpy as np
 from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
 from ..pose import BONE_INDEX, N_BONES, N_DOF
+from ._annealing import layer_weights, resample_diffuse, weighted_stats
 from ._compass import compass_move, compass_probes
-from .apf import APFResult, _energies, _weighted_stats, solve_beta
-from .resampling import normalise_log_weights, systematic_resample
+from .apf import APFResult, _energies, solve_beta
+from .resampling import normalise_log_weights
 
 
 def _bones(*names: str) -> tuple[int, ...]:
@@ -261,26 +262,27 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     best_x, best_e = x[best_i].copy(), float(e_fine[best_i])
     betas, degenerate = [], False
     # The weights of a cloud are needed twice, for its posterior and for the next layer's resampling.
-    cached = _weights(e, ess_fraction * n_particles)
-    post_mean, post_std = _weighted_stats(x, cached[0])
+    # The bookkeeping between two likelihood calls is numba passes (._annealing); the NumPy
+    # functions of this module and of .apf are their references.
+    target = ess_fraction * n_particles
+    cached = layer_weights(e, target)
+    post_mean, post_std = weighted_stats(x, cached[0], N_BONES)
     for stage in stages:
         dofs = np.asarray(parts[stage], np.int64)
         for _ in range(stage_layers):
             if not np.isfinite(e).any():
                 degenerate = True
                 break
-            w, beta = cached if cached is not None else _weights(e, ess_fraction * n_particles)
+            w, beta = cached if cached is not None else layer_weights(e, target)
             cached = None
             betas.append(beta)
             if beta == 0.0:
                 # All energies equal (or too few valid): the likelihood says nothing here.
                 degenerate = True
-            idx = systematic_resample(w, rng)
-            x, e = x[idx], e[idx]
-            chol = particle_diffusion(x, dofs, shrink, floor[dofs])
-            x = x.copy()
-            x[:, dofs] += rng.standard_normal((len(x), len(dofs))) @ chol.T
-            x[:, :N_BONES] = wrap_deg(x[:, :N_BONES])
+            # The draws in systematic_resample's order: its offset, then the diffusion's normals.
+            u = rng.random()
+            z = rng.standard_normal((len(x), len(dofs)))
+            x, e, chol = resample_diffuse(x, e, w, u, z, dofs, N_BONES, shrink, floor[dofs])
             layer += 1
             e, e_fine = score(x)
             n_eval += len(x)
@@ -292,8 +294,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                                           np.sqrt(np.diag(chol @ chol.T)), n_eval))
         # A stage's DOF stop moving once it ends, and the later stages' resampling collapses them:
         # their posterior is read off the cloud at the end of their own stage.
-        cached = _weights(e, ess_fraction * n_particles)
-        m, sd = _weighted_stats(x, cached[0])
+        cached = layer_weights(e, target)
+        m, sd = weighted_stats(x, cached[0], N_BONES)
         post_mean[dofs], post_std[dofs] = m[dofs], sd[dofs]
     if not np.isfinite(e).any():
         degenerate = True
