@@ -160,10 +160,12 @@ def _unwrap(p: np.ndarray, axis: int) -> np.ndarray:
 
 
 def _solve(U, V, lam, C0):
-    m2 = V.shape[0]
-    G = V @ V.T + lam * np.eye(m2)
-    R = U @ V.T + lam * C0
-    return np.linalg.solve(G, R.T).T  # G is symmetric: C = R G^-1
+    return _solve_gram(V @ V.T, U @ V.T, lam, C0)
+
+
+def _solve_gram(G, P, lam, C0):
+    """C = (P + lam C0)(G + lam I)^-1 from the Grams G = V V^T and P = U V^T."""
+    return np.linalg.solve(G + lam * np.eye(len(G)), (P + lam * C0).T).T  # G is symmetric
 
 
 def constant_velocity(m: int) -> np.ndarray:
@@ -224,12 +226,13 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
         n_folds = min(folds, len(ids))
         # Fold of each usable clip by its rank among them, then of each column.
         fold = (group if stacked is not None else np.searchsorted(ids, group)) % n_folds
-        errs = _cv_errors(U, V, fold, n_folds, np.array(lambdas), C0)
+        errs, G, P = _cv_errors(U, V, fold, n_folds, np.array(lambdas), C0)
         best = int(np.argmin(errs))
         lam, cv_error = lambdas[best], errs[best]
     else:
         lam, cv_error = max(lambdas), float("nan")
-    C = _solve(U, V, lam, C0)
+        G, P = V @ V.T, U @ V.T
+    C = _solve_gram(G, P, lam, C0)
     res = U - C @ V
     Q = res @ res.T / max(res.shape[1] - 1, 1)
     noise = GaussianPrior.from_cov(np.zeros(m), regularise_cov(Q, min_std=noise_min_std))
@@ -237,33 +240,44 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
                    intercept=C[:, 2 * m].copy(), noise=noise, lam=lam, cv_error=cv_error)
 
 
-def _cv_errors(U, V, fold, n_folds, lambdas, C0) -> list[float]:
-    """Mean held-out squared error per angle of each lambda, by K-fold cross-validation.
+def _cv_errors(U, V, fold, n_folds, lambdas, C0) -> tuple[list[float], np.ndarray, np.ndarray]:
+    """Mean held-out squared error per angle of each lambda by K-fold cross-validation, and the
+    whole data's Grams (V V^T, U V^T) for the final fit.
 
-    The training Gram matrices of a fold are formed once for all lambdas and all
-    (fold, lambda) systems solved in one batched call: the same products and the
-    same LAPACK solves as :func:`_solve` per (lambda, fold), without repeating the
-    column selection and the products for every lambda.
+    Each fold's test Grams are formed once; a fold's training Grams are the whole data's minus
+    its own, and all (fold, lambda) systems are solved in one batched call. When the folds hold
+    equally many columns (the tracker's regions: 60 clips of one length in 5 folds), the folds'
+    products and held-out residuals are batched too, so the fit makes a dozen array calls
+    instead of some sixty (docs/performance.md, "The AR(2) fit").
     """
-    m2 = V.shape[0]
-    lam_eye = lambdas[:, None, None] * np.eye(m2)
-    lam_c0 = lambdas[:, None, None] * C0
-    G = np.empty((n_folds, len(lambdas), m2, m2))
-    R = np.empty((n_folds, len(lambdas)) + C0.shape)
-    tests = []
-    for f in range(n_folds):
-        tr = fold != f
-        Vtr, Utr = V[:, tr], U[:, tr]
-        G[f] = (Vtr @ Vtr.T)[None] + lam_eye
-        R[f] = (Utr @ Vtr.T)[None] + lam_c0
-        tests.append(fold == f)
-    C = np.linalg.solve(G, R.transpose(0, 1, 3, 2)).transpose(0, 1, 3, 2)
-    sq = np.zeros(len(lambdas))
-    for f, te in enumerate(tests):
-        # All lambdas' held-out residuals in one stacked product (one gemm per lambda inside).
-        res = U[:, te][None] - C[f] @ V[:, te]
-        sq += (res * res).reshape(len(lambdas), -1).sum(axis=1)
-    return [float(x) / U.size for x in sq]
+    m, m2 = U.shape[0], V.shape[0]
+    order = np.argsort(fold, kind="stable")
+    counts = np.bincount(fold, minlength=n_folds)
+    Us, Vs = U[:, order], V[:, order]
+    if np.all(counts == counts[0]):
+        Uf = Us.reshape(m, n_folds, -1).transpose(1, 0, 2)        # (F, m, c): fold f's columns
+        Vf = Vs.reshape(m2, n_folds, -1).transpose(1, 0, 2)
+        VfT = Vf.transpose(0, 2, 1)
+        G_te, P_te = Vf @ VfT, Uf @ VfT
+    else:
+        ends = np.cumsum(counts)
+        Uf = [Us[:, e - c:e] for c, e in zip(counts, ends)]
+        Vf = [Vs[:, e - c:e] for c, e in zip(counts, ends)]
+        G_te = np.stack([v @ v.T for v in Vf])
+        P_te = np.stack([u @ v.T for u, v in zip(Uf, Vf)])
+    G, P = G_te.sum(axis=0), P_te.sum(axis=0)
+    Gtr = (G - G_te)[:, None] + lambdas[:, None, None] * np.eye(m2)     # (F, lam, m2, m2)
+    Rtr = (P - P_te)[:, None] + lambdas[:, None, None] * C0              # (F, lam, m, m2)
+    C = np.linalg.solve(Gtr, Rtr.transpose(0, 1, 3, 2)).transpose(0, 1, 3, 2)
+    if isinstance(Vf, np.ndarray):
+        res = Uf[:, None] - C @ Vf[:, None]                            # (F, lam, m, c)
+        sq = np.einsum("flij,flij->l", res, res)
+    else:
+        sq = np.zeros(len(lambdas))
+        for f in range(n_folds):
+            res = Uf[f][None] - C[f] @ Vf[f]
+            sq += (res * res).reshape(len(lambdas), -1).sum(axis=1)
+    return [float(x) / U.size for x in sq], G, P
 
 
 def region_clips(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.ndarray,
