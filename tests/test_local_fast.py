@@ -15,7 +15,8 @@ from pftrack.local._kernels import (FEATURE_BLOCK, FEATURE_LEVELS, block_feature
                                     feature_distance_blocked, feature_frame_distance2, quantise_features)
 from pftrack.local.dynamics import (DEFAULT_LAMBDAS, clip_matrices, constant_velocity, fit_ar2,
                                     region_clips)
-from pftrack.local.retrieval import FrameDistanceCache, RetrievalIndex, combined_distance, nearest
+from pftrack.local.retrieval import (FrameDistanceCache, RetrievalIndex, combined_distance, nearest,
+                                    nearest_distinct)
 
 
 def _shaped_db(rng, lengths=(40, 9, 25, 3), shapes=3):
@@ -239,3 +240,39 @@ def test_region_clips_equal_a_loop_over_rows():
         lo = r - 5
         lo = max(s, min(lo, s + n - 11))          # shifted to fit inside its sequence
         assert np.array_equal(c, A[lo:min(lo + 11, s + n), :10])
+
+
+def _nearest_distinct_reference(d, group, n):
+    """Every row sorted by (d, index), each group's first kept, the first n: np.lexsort alone."""
+    order = np.lexsort((np.arange(len(d)), d))
+    order = order[np.isfinite(d[order])]
+    _, first = np.unique(group[order], return_index=True)
+    return order[np.sort(first)][:n]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nearest_distinct_is_the_best_row_of_each_group_in_order(seed):
+    rng = np.random.default_rng(seed)
+    n_rows = int(rng.integers(50, 3000))
+    group = rng.integers(0, max(2, n_rows // int(rng.integers(1, 16))), n_rows)
+    group = np.unique(group, return_inverse=True)[1].ravel()
+    d = np.round(rng.random(n_rows), int(rng.integers(1, 4)))      # many ties
+    d[rng.random(n_rows) < 0.02] = np.inf
+    d[rng.random(n_rows) < 0.01] = np.nan
+    for n in (1, 7, 60, n_rows):
+        got = nearest_distinct(d, group, n, int(group.max()) + 1)
+        assert np.array_equal(got, _nearest_distinct_reference(d, group, n))
+    assert len(set(group[got].tolist())) == len(got)
+
+
+def test_nearest_distinct_equals_the_candidates_rule_on_a_shaped_database():
+    """The tracker's former rule: the n x (shapes) nearest rows, each motion frame's first."""
+    rng = np.random.default_rng(9)
+    db = _shaped_db(rng, shapes=4)
+    key = db.seq // 4 * 1000 + db.frame        # _shaped_db: shapes of one motion are consecutive sequences
+    group = np.unique(key, return_inverse=True)[1].ravel()
+    for _ in range(5):
+        d = rng.random(len(db))
+        cand = nearest(d, 10 * 4)
+        _, first = np.unique(key[cand], return_index=True)
+        assert np.array_equal(nearest_distinct(d, group, 10, int(group.max()) + 1), cand[np.sort(first)][:10])

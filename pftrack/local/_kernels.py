@@ -281,3 +281,30 @@ def combined_minmax(d_x: np.ndarray, d_s: np.ndarray, alpha: float) -> np.ndarra
     _combine_kernel(d_x, float(lo_x), float(hi_x - lo_x), bool(hi_x > lo_x),
                     d_s, float(lo_s), float(hi_s - lo_s), bool(hi_s > lo_s), float(alpha), beta, out)
     return out
+
+
+@numba.njit(cache=True)
+def _best_of_groups_kernel(d, group, best):
+    # best[g]: the row of group g with the smallest d, the lowest index among ties; a row whose
+    # d is not finite never stands for its group (-1 when none of its rows is finite).
+    for g in range(best.shape[0]):
+        best[g] = -1
+    for i in range(d.shape[0]):
+        v = d[i]
+        if not np.isfinite(v):
+            continue
+        g = group[i]
+        b = best[g]
+        if b < 0 or v < d[b]:
+            best[g] = i
+
+
+def best_of_groups(d: np.ndarray, group: np.ndarray, n_groups: int) -> np.ndarray:
+    """(n_groups,) int64: each group's row of smallest finite ``d`` (lowest index on ties; -1: none)."""
+    d = np.ascontiguousarray(d, dtype=np.float64)
+    group = np.ascontiguousarray(group, dtype=np.int64)
+    if group.shape != d.shape:
+        raise ValueError(f"group {group.shape} and d {d.shape} differ")
+    best = np.empty(int(n_groups), np.int64)
+    _best_of_groups_kernel(d, group, best)
+    return best

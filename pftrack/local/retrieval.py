@@ -29,7 +29,7 @@ import numpy as np
 from ..database import MotionDatabase
 from ..errors import PftrackError
 from ..pose import N_JOINT_ANGLES
-from ._kernels import (block_features, chunk_distances, combined_minmax, dequantise_features,
+from ._kernels import (best_of_groups, block_features, chunk_distances, combined_minmax, dequantise_features,
                        distinct_chunk_distances, distinct_pose_distance, feature_distance_blocked,
                        feature_frame_distance2, quantise_features)
 
@@ -204,8 +204,28 @@ def nearest(d: np.ndarray, n: int, exclude: np.ndarray | None = None) -> np.ndar
     n = min(int(n), int(np.isfinite(d).sum()))
     if n <= 0:
         raise PftrackError("no database rows left to form a local region")
-    part = np.argpartition(d, n - 1)[:n]
+    # argpartition leaves the rows tied with the n-th value in no set order: those of lowest index
+    # are taken, so that the region does not depend on the partition's pivots.
+    v = d[np.argpartition(d, n - 1)[n - 1]]
+    below = np.flatnonzero(d < v)
+    part = np.concatenate([below, np.flatnonzero(d == v)[: n - len(below)]])
     return part[np.lexsort((part, d[part]))]
+
+
+def nearest_distinct(d: np.ndarray, group: np.ndarray, n: int, n_groups: int) -> np.ndarray:
+    """The ``n`` rows of smallest ``d`` with no two of one group, in increasing order (ties by index).
+
+    Each group stands by its best row (``group``: (N,) ids in 0..n_groups-1, e.g. one motion frame
+    rendered with several body shapes). The same rows, in the same order, as taking the
+    ``n x (rows per group)`` nearest by :func:`nearest` and keeping each group's first, without
+    partitioning every row: one pass finds each group's best, and only the groups are ranked.
+    """
+    # In row order, so that nearest's ties by position are ties by row index.
+    best = np.sort(best_of_groups(d, group, n_groups))
+    best = best[best >= 0]
+    if not len(best):
+        raise PftrackError("no database rows left to form a local region")
+    return best[nearest(np.asarray(d, np.float64)[best], min(int(n), len(best)))]
 
 
 class FrameDistanceCache:

@@ -53,7 +53,7 @@ from ..features import silhouette_feature
 from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clip_array, region_clips
 from ..local.prior import fit_static_prior
 from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
-                               RetrievalIndex, nearest)
+                               RetrievalIndex, nearest, nearest_distinct)
 from ..pose import BONE_TABLE, N_BONES, N_DOF, N_JOINT_ANGLES
 from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
@@ -267,8 +267,9 @@ class Tracker:
         self._db_angles = db.angles.astype(np.float64)
         motion_id = {m: i for i, m in enumerate(db.motions)}
         seq_motion = np.array([motion_id[q.motion] for q in db.sequences], np.int64)
-        self._pose_key = seq_motion[db.seq] * (int(db.frame.max()) + 1) + db.frame
-        self._copies = max(1, int(np.bincount(seq_motion).max()))
+        pose_key = seq_motion[db.seq] * (int(db.frame.max()) + 1) + db.frame
+        self._pose_group = np.unique(pose_key, return_inverse=True)[1].astype(np.int64).ravel()
+        self._n_pose_groups = int(self._pose_group.max()) + 1 if len(db) else 0
         if self.settings.dynamics == "global":
             self.global_model = global_model or fit_global_ar2(db, noise_min_std=self.settings.dynamics_min_std)
         else:
@@ -292,9 +293,7 @@ class Tracker:
             return nearest(d, n)
         # The body shapes of one motion frame share its angles: take the best of each,
         # so the region holds n distinct poses rather than a few poses n/15 times over.
-        cand = nearest(d, n * self._copies)
-        _, first = np.unique(self._pose_key[cand], return_index=True)
-        return cand[np.sort(first)][:n]
+        return nearest_distinct(d, self._pose_group, n, self._n_pose_groups)
 
     def _prior(self, rows: np.ndarray):
         return fit_static_prior(self._db_angles[rows, :N_JOINT_ANGLES], min_std=self._prior_floor)
