@@ -58,16 +58,30 @@ def silhouette_feature(mask: np.ndarray) -> np.ndarray:
     PftrackError
         If the mask has no foreground pixel.
     """
-    m = np.asarray(mask) != 0
+    m = np.asarray(mask)
     if m.ndim != 2:
         raise PftrackError(f"a silhouette must be a 2D mask, got shape {m.shape}")
-    rows = np.flatnonzero(m.any(axis=1))
+    from ._mask_kernels import mask_counts
+
+    return feature_from_counts(*mask_counts(m))
+
+
+def feature_from_counts(row_counts: np.ndarray, col_counts: np.ndarray) -> np.ndarray:
+    """:func:`silhouette_feature` from the mask's foreground counts per row and per column.
+
+    The bounding box holds every foreground pixel, so its row and column sums are the
+    whole mask's counts over the box's rows and columns (``pftrack._mask_kernels.mask_counts``).
+
+    Raises
+    ------
+    PftrackError
+        If the counts are all zero (no foreground pixel).
+    """
+    rows, cols = np.flatnonzero(row_counts), np.flatnonzero(col_counts)
     if rows.size == 0:
         raise PftrackError("empty silhouette: no foreground pixel")
-    cols = np.flatnonzero(m.any(axis=0))
-    box = m[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
-    h, w = box.shape
-    width_profile = box.sum(axis=1) / w
-    height_profile = box.sum(axis=0) / h
+    h, w = rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1
+    width_profile = np.asarray(row_counts[rows[0]:rows[-1] + 1]) / w
+    height_profile = np.asarray(col_counts[cols[0]:cols[-1] + 1]) / h
     return np.concatenate([resample_profile(width_profile, WIDTH_BINS),
                            resample_profile(height_profile, HEIGHT_BINS)]).astype(np.float32)

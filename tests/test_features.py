@@ -39,3 +39,34 @@ def test_feature_is_translation_invariant_and_rejects_empty():
     assert np.array_equal(silhouette_feature(a), silhouette_feature(b))
     with pytest.raises(PftrackError, match="empty"):
         silhouette_feature(np.zeros((10, 10)))
+
+
+def test_mask_counts_are_numpy_counts_along_each_axis():
+    from pftrack._mask_kernels import mask_counts
+
+    rng = np.random.default_rng(11)
+    for dtype in (np.uint8, bool, np.float64, np.int32):
+        for shape in ((1, 1), (7, 300), (224, 146)):
+            m = (rng.random(shape) < rng.choice([0.0, 0.01, 0.5])).astype(dtype) * (255 if dtype == np.uint8 else 1)
+            for view in (m, m[:, ::-1], m.T):
+                rows, cols = mask_counts(view)
+                assert np.array_equal(rows, np.count_nonzero(view, axis=1))
+                assert np.array_equal(cols, np.count_nonzero(view, axis=0))
+
+
+def test_feature_from_counts_is_the_feature_of_the_cropped_box():
+    # The reference: crop to the bounding box and sum its rows and columns (the feature's definition).
+    from pftrack._mask_kernels import mask_counts
+    from pftrack.features import HEIGHT_BINS, WIDTH_BINS, feature_from_counts, resample_profile
+
+    rng = np.random.default_rng(12)
+    for _ in range(20):
+        m = np.zeros((120, 90), bool)
+        r0, c0 = rng.integers(0, 40, 2)
+        m[r0:r0 + rng.integers(2, 80), c0:c0 + rng.integers(2, 50)] = rng.random((1, 1)) < 2
+        m &= rng.random(m.shape) < 0.8
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        box = m[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        ref = np.concatenate([resample_profile(box.sum(axis=1) / box.shape[1], WIDTH_BINS),
+                              resample_profile(box.sum(axis=0) / box.shape[0], HEIGHT_BINS)]).astype(np.float32)
+        assert np.array_equal(feature_from_counts(*mask_counts(m)), ref)

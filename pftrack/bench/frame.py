@@ -10,7 +10,8 @@ analytic walk of :func:`pftrack.synthetic.synthetic_walk`) and tracked by the re
 Every stage the tracker calls is wrapped with a clock, so the figures are those of
 the tracker's own calls, in its own order and with its own caches:
 
-- ``feature``: the silhouette feature of the frame;
+- ``feature``: the silhouette feature of the frame (from its row and column counts, whose
+  pass over the mask is in ``rest``);
 - ``set_feature``: its squared feature distance to every database row;
 - ``query``: the chunk query (the prediction's pose distances, chunk sums, Eq. 5-7);
 - ``nearest``: the N nearest distinct poses of the region;
@@ -21,8 +22,8 @@ the tracker's own calls, in its own order and with its own caches:
 - ``search_overhead``: the MAP search's own work (sampling, energies of the priors,
   annealing schedule, resampling), i.e. its time minus the time inside the likelihood;
 - ``likelihood``: the time inside the likelihood's calls (reported, not counted as overhead);
-- ``rest``: the frame's wall time minus all of the above (centre of mass, objective set-up,
-  loss test).
+- ``rest``: the frame's wall time minus all of the above (the mask's counts and centroid,
+  objective set-up, loss test).
 
 Each figure is the median over the searched frames (frame 2 on; the first two are the
 given start) of that frame's time in the stage, in milliseconds; ``outside_likelihood``
@@ -106,8 +107,8 @@ def _timed_tracker(db, body, settings, clock: _Clock):
 
     tr.scorer_factory = factory
     patches = [mock.patch.object(tracker_mod, "FrameDistanceCache", TimedCache),
-               mock.patch.object(tracker_mod, "silhouette_feature",
-                                 _timed(clock, "feature", tracker_mod.silhouette_feature))]
+               mock.patch.object(tracker_mod, "feature_from_counts",
+                                 _timed(clock, "feature", tracker_mod.feature_from_counts))]
     return tr, patches
 
 

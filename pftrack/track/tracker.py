@@ -47,9 +47,10 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from .._mask_kernels import mask_counts
 from ..database import MotionDatabase
 from ..errors import PftrackError
-from ..features import silhouette_feature
+from ..features import feature_from_counts, silhouette_feature
 from ..local.dynamics import ARModel, fit_ar2, fit_global_ar2, region_clip_array, region_clips
 from ..local.prior import fit_static_prior
 from ..local.retrieval import (DEFAULT_ALPHA, DEFAULT_REGION_SIZE, FrameDistanceCache,
@@ -209,19 +210,22 @@ class TrackResult:
 
 def center_of_mass(mask: np.ndarray) -> np.ndarray | None:
     """(x, y) centroid of a mask's foreground, or None when empty."""
-    fg = np.asarray(mask) != 0
-    if fg.ndim != 2:
+    m = np.asarray(mask)
+    if m.ndim != 2:
         ys, xs = np.nonzero(mask)
         return np.array([xs.mean(), ys.mean()]) if len(xs) else None
-    n = int(np.count_nonzero(fg))
-    if n == 0:
-        return None
+    return _centroid_from_counts(*mask_counts(m))
+
+
+def _centroid_from_counts(row_counts: np.ndarray, col_counts: np.ndarray) -> np.ndarray | None:
     # The coordinate sums from the per-column and per-row counts, not from the list of every pixel:
     # integers well below 2**53, so they are exact, as the float sums of np.nonzero's coordinates
     # are, and the means are the same correctly rounded quotients.
-    h, w = fg.shape
-    sx = int(np.count_nonzero(fg, axis=0) @ np.arange(w, dtype=np.int64))
-    sy = int(np.count_nonzero(fg, axis=1) @ np.arange(h, dtype=np.int64))
+    n = int(row_counts.sum())
+    if n == 0:
+        return None
+    sx = int(col_counts @ np.arange(len(col_counts), dtype=np.int64))
+    sy = int(row_counts @ np.arange(len(row_counts), dtype=np.int64))
     return np.array([np.float64(sx) / n, np.float64(sy) / n])
 
 
@@ -397,7 +401,9 @@ class Tracker:
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
-            com = center_of_mass(mask)
+            # One pass over the mask for its centroid, feature and size (pftrack._mask_kernels).
+            counts = mask_counts(mask) if mask.ndim == 2 else None
+            com = _centroid_from_counts(*counts) if counts is not None else center_of_mass(mask)
             if com is None:
                 states.append(np.full(N_DOF, np.nan)); spreads.append(np.full(N_DOF, np.nan))
                 energies.append(np.nan); status.append("no_silhouette")
@@ -405,7 +411,7 @@ class Tracker:
                 if progress:
                     progress(t)
                 continue
-            cache.set_feature(t, silhouette_feature(mask))
+            cache.set_feature(t, silhouette_feature(mask) if counts is None else feature_from_counts(*counts))
             if t >= 2 and len(last) < 2:
                 raise PftrackError("frames 0 and 1 must show the person: tracking starts from their poses")
             if t < 2:
@@ -422,7 +428,7 @@ class Tracker:
                 model_next = self._fit_dynamics(rows) if t == 1 else None
                 cache.set_pose(t, x[:N_BONES])
                 ok_energies.append(e_lik)
-                sizes.append(_mask_size(mask, self.body, x))
+                sizes.append(_mask_size(mask, self.body, x, counts))
             else:
                 x1, x2 = states[last[-1]], states[last[-2]]
                 prediction = (model_next.predict(x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES])
@@ -444,7 +450,7 @@ class Tracker:
                 st = "ok"
                 level = _median(ok_energies) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
-                size = _mask_size(mask, self.body, x0)
+                size = _mask_size(mask, self.body, x0, counts)
                 bad = degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min))
                 short = _incomplete(size, sizes, s.coast_area, s.coast_height)
                 if (bad or short) and n_coast < s.coast_frames:                          # coast
@@ -511,11 +517,12 @@ class Tracker:
         return self._search(obj, start, None, rng)
 
 
-def _mask_size(mask: np.ndarray, body, state: np.ndarray) -> tuple[float, float]:
+def _mask_size(mask: np.ndarray, body, state: np.ndarray, counts=None) -> tuple[float, float]:
     """The silhouette's area and height over those of the body model posed at ``state`` (the prediction).
 
     Against the model rather than in pixels, so that the legs' overlap over the gait cycle, which
     changes a side view's area by 15 %, changes both alike and leaves the ratio to a lost limb.
+    ``counts``: the mask's (row, column) foreground counts if already known.
     """
     from ..body.score import polygons
     from ..likelihood import rasterize
@@ -523,12 +530,13 @@ def _mask_size(mask: np.ndarray, body, state: np.ndarray) -> tuple[float, float]
     polys = polygons(body, state[None])[0]
     if not np.isfinite(polys).all():
         return np.nan, np.nan
-    model = rasterize(polys, mask.shape)
-    rows, model_rows = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(model.any(axis=1))
-    if not rows.size or not model_rows.size:
+    model_rows, _ = mask_counts(rasterize(polys, mask.shape))
+    rows = (counts if counts is not None else mask_counts(mask))[0]
+    r, mr = np.flatnonzero(rows), np.flatnonzero(model_rows)
+    if not r.size or not mr.size:
         return np.nan, np.nan
-    return (float(np.count_nonzero(mask)) / float(np.count_nonzero(model)),
-            float(rows[-1] - rows[0] + 1) / float(model_rows[-1] - model_rows[0] + 1))
+    return (float(rows.sum()) / float(model_rows.sum()),
+            float(r[-1] - r[0] + 1) / float(mr[-1] - mr[0] + 1))
 
 
 def _incomplete(size: tuple[float, float], sizes, area_frac: float, height_frac: float) -> bool:
