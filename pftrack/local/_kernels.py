@@ -80,8 +80,16 @@ FEATURE_LEVELS = 65535
 
 def quantise_features(features: np.ndarray) -> np.ndarray:
     """(N, d) features in [0, 1] as uint16 levels (see :data:`FEATURE_LEVELS`)."""
-    f = np.asarray(features, dtype=np.float64)
-    return np.round(np.clip(f, 0.0, 1.0) * FEATURE_LEVELS).astype(np.uint16)
+    f = np.asarray(features)
+    out = np.empty(f.shape, np.uint16)
+    # By blocks of rows, in float64 with round-half-even: the block's temporaries stay in cache
+    # (the whole table's float64 copies cost ten times as long).
+    step = 4096
+    for lo in range(0, len(f), step):
+        v = np.clip(np.asarray(f[lo:lo + step], dtype=np.float64), 0.0, 1.0)
+        v *= FEATURE_LEVELS
+        out[lo:lo + step] = np.round(v, out=v)
+    return out
 
 
 def dequantise_features(levels: np.ndarray) -> np.ndarray:
