@@ -165,6 +165,13 @@ SWEEPS = {
                {"particles": 50, "stage_layers": 1, "coarse_layers": 2},
                {"particles": 50, "stage_layers": 1, "coarse_layers": 2, "refine_sweeps": 8},
                {"particles": 30, "stage_layers": 1, "coarse_layers": 2}],
+    # The legs' layer at half resolution too (only the arms' and the compass search at full), once the
+    # bookkeeping had been cut (2026-12-22): the default against one coarse layer more.
+    "coarse": [{"coarse_layers": 2}, {"coarse_layers": 3}],
+    # Compass sweeps against particles (2026-12-22): the compass search still improves most DOF at its
+    # sixth sweep, so more sweeps, paid for with fewer particles.
+    "sweeps": [{"refine_sweeps": 6}, {"refine_sweeps": 8}, {"particles": 30, "refine_sweeps": 8},
+               {"particles": 30, "refine_sweeps": 10}],
 }
 
 

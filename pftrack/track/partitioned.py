@@ -11,9 +11,10 @@ at a time, every layer still weighted by the *full* objective:
    jointly (a left/right exchange is one move, not two);
 3. ``arms``: both upper arms and forearms.
 
-Within a stage the diffusion comes from the particles (:func:`particle_diffusion`):
-the weighted covariance of the resampled cloud over that stage's DOF (full, so
-correlated moves such as thigh and shin together are proposed as such), shrunk
+Within a stage the diffusion comes from the particles (:func:`particle_diffusion`,
+the NumPy reference of the numba pass :func:`~pftrack.track._annealing.resample_diffuse`
+the search calls): the covariance of the resampled cloud over that stage's DOF (full,
+so correlated moves such as thigh and shin together are proposed as such), shrunk
 layer by layer and floored. The first layer's particles are drawn from the
 Gaussian proposal (the AR(2) prediction and its noise, as for the flat search).
 The first layers may be scored on the half-resolution region (``coarse_layers``).
@@ -307,7 +308,10 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
 
 
 def _weights(e: np.ndarray, target_ess: float) -> tuple[np.ndarray, float]:
-    """(normalised weights exp(-beta E), beta) of a cloud, beta giving ``target_ess``; invalid -> 0."""
+    """(normalised weights exp(-beta E), beta) of a cloud, beta giving ``target_ess``; invalid -> 0.
+
+    The NumPy reference of :func:`~pftrack.track._annealing.layer_weights`, which the search calls.
+    """
     beta = solve_beta(e, target_ess)
     finite = np.isfinite(e)
     if not finite.any():
