@@ -73,8 +73,8 @@ def chunk_distances(pose_ring: np.ndarray, pose_slots: np.ndarray, feat_ring: np
 
 #: Levels of the stored features: each value in [0, 1] is kept as round(v * FEATURE_LEVELS) in a
 #: uint16, a step of 1.5e-5. The per-frame distance to every row reads the whole table, so its size
-#: is its cost: 16 bits are half the memory traffic of float32 (docs/performance.md, "Feature
-#: distances"), and the squared distances move by at most ~1e-4 of their value.
+#: is its cost: 16 bits are half the memory traffic of float32 (docs/performance.md, "The per-frame
+#: bookkeeping in fewer passes"), and the squared distances move by at most ~1e-4 of their value.
 FEATURE_LEVELS = 65535
 
 

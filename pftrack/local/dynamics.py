@@ -159,10 +159,6 @@ def _unwrap(p: np.ndarray, axis: int) -> np.ndarray:
     return up
 
 
-def _solve(U, V, lam, C0):
-    return _solve_gram(V @ V.T, U @ V.T, lam, C0)
-
-
 def _solve_gram(G, P, lam, C0):
     """C = (P + lam C0)(G + lam I)^-1 from the Grams G = V V^T and P = U V^T."""
     return np.linalg.solve(G + lam * np.eye(len(G)), (P + lam * C0).T).T  # G is symmetric
@@ -248,7 +244,7 @@ def _cv_errors(U, V, fold, n_folds, lambdas, C0) -> tuple[list[float], np.ndarra
     its own, and all (fold, lambda) systems are solved in one batched call. When the folds hold
     equally many columns (the tracker's regions: 60 clips of one length in 5 folds), the folds'
     products and held-out residuals are batched too, so the fit makes a dozen array calls
-    instead of some sixty (docs/performance.md, "The AR(2) fit").
+    instead of some sixty (docs/performance.md, "The per-frame bookkeeping in fewer passes").
     """
     m, m2 = U.shape[0], V.shape[0]
     order = np.argsort(fold, kind="stable")
