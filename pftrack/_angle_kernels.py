@@ -25,3 +25,14 @@ def wrap_shifted_inplace(w):
             v = v % 360.0
         v -= 180.0
         w[i] = 180.0 if v == -180.0 else v
+
+
+@numba.njit(cache=True)
+def wrap_value(v):
+    """``wrap_deg`` of one float (degrees), for other kernels: the same operations as
+    :func:`wrap_shifted_inplace` on ``v + 180``."""
+    w = v + 180.0
+    if not (0.0 <= w < 360.0):
+        w = w % 360.0
+    w -= 180.0
+    return 180.0 if w == -180.0 else w

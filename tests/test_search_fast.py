@@ -210,3 +210,12 @@ def test_unwrap_of_smooth_clips_is_np_unwrap_bit_for_bit():
             p.flat[0] = np.nan
         for axis in (0, 1):
             assert _same(_unwrap(p, axis), np.unwrap(p, axis=axis))
+
+
+def test_the_kernels_scalar_wrap_is_the_mod_formula_bit_for_bit():
+    from pftrack._angle_kernels import wrap_value
+
+    rng = np.random.default_rng(11)
+    with np.errstate(invalid="ignore"):
+        for v in np.r_[SPECIALS, _angles(rng, (200,), 0.05)]:
+            assert _same(np.array(wrap_value(float(v))), np.array(_wrap_reference(v)))

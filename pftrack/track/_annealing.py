@@ -26,19 +26,11 @@ import math
 import numba
 import numpy as np
 
+from .._angle_kernels import wrap_value as _wrap
+
 _BETA_MAX = 1e12
 _FLOAT_MAX = np.finfo(np.float64).max
 _TINY = np.finfo(np.float64).tiny
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(v):
-    # wrap_deg's value: ((a + 180) mod 360) - 180 with -180 turned to +180 (see pftrack._angle_kernels).
-    w = v + 180.0
-    if not (0.0 <= w < 360.0):
-        w = w % 360.0
-    w -= 180.0
-    return 180.0 if w == -180.0 else w
 
 
 @numba.njit(cache=True)

@@ -20,14 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-
-@numba.njit(cache=True)
-def _wrap(v):
-    w = v + 180.0
-    if not (0.0 <= w < 360.0):
-        w = w % 360.0
-    w -= 180.0
-    return 180.0 if w == -180.0 else w
+from .._angle_kernels import wrap_value as _wrap
 
 
 @numba.njit(cache=True)
