@@ -192,19 +192,23 @@ def cmd_bench_likelihood(args) -> int:
 # -- track -----------------------------------------------------------------------------------
 
 def cmd_track(args) -> int:
-    from .track.tracker import TrackerSettings, prior_floor_settings
+    from .track.tracker import TrackerSettings, effort_settings
     from .progress import for_cli
     from .video import Interrupted, TrackOptions, track_inputs
 
-    kw = {"method": args.method, "dynamics": args.dynamics, "search": args.search}
+    if args.effort != "default" and (args.method != "apf" or args.search != "partitioned"):
+        raise PftrackError(f"--effort {args.effort} sets the partitioned apf search's budget; it does not go with "
+                           f"--method {args.method} --search {args.search}")
+    kw = {"method": args.method, "dynamics": args.dynamics, "search": args.search,
+          **effort_settings(args.effort, args.subject_in_database)}
     if args.particles is not None:
         kw["particles"] = args.particles
     if args.layers is not None:
         kw["stage_layers" if args.search == "partitioned" else "layers"] = args.layers
     if args.refine_evals:
         kw["refine_evals"] = args.refine_evals
-    if args.subject_in_database:
-        kw.update(prior_floor_settings(True))
+    if args.restarts is not None:
+        kw["restarts"] = args.restarts
     TrackerSettings(**kw)                                  # refuse bad settings before any input
     opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
@@ -609,6 +613,14 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--refine-evals", type=_positive_int, metavar="E",
                    help="apf: polish the best particle with E Powell evaluations per frame (default off; "
                         "docs/results.md measures it)")
+    t.add_argument("--effort", choices=("default", "thorough"), default="default",
+                   help="apf: the search's budget. thorough: 600 particles x 3 layers per stage, a wider prior "
+                        "on the legs and the mean of 2 restarts, for closer knee and hip curves in the gait report; "
+                        "many times slower (docs/gait_analysis.md measures both); --particles, --layers and "
+                        "--restarts still override (default: default)")
+    t.add_argument("--restarts", type=_positive_int, metavar="K",
+                   help="track each input K times (seeds SEED, SEED+1, ...) and write the per-frame mean, each "
+                        "track relabelled onto the one of lowest energy; K times the time (default 1)")
     t.add_argument("--subject-in-database", action="store_true",
                    help="--db holds other trials of the person tracked: the tighter static prior chosen "
                         "leave-trial-out (default: the wider one for people the database has never seen)")

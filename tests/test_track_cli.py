@@ -235,6 +235,8 @@ def _bad_inputs(case, tmp):
         "cardboard file, deformable asked": (track_args(case, out, "--body", case / "card.json",
                                                         "--model", "deformable"),
                                              "is a cardboard body model"),
+        "thorough optimizer": (track_args(case, out, "--effort", "thorough", "--method", "optimizer"),
+                               "--effort thorough sets the partitioned apf search's budget"),
         "evaluate lengths": (["evaluate", "--pred", tmp / "short.csv", "--truth", case / "truth.csv"],
                              "the prediction has 5 frames and the truth 12"),
         "evaluate missing pred": (["evaluate", "--pred", tmp / "none.csv", "--truth", case / "truth.csv"],
@@ -244,7 +246,7 @@ def _bad_inputs(case, tmp):
 
 BAD = ["missing folder", "no images", "truncated image", "frame sizes differ", "bad db", "missing db",
        "bad body", "bad init", "init with unknown angle", "model kind mismatch",
-       "cardboard file, deformable asked", "evaluate lengths", "evaluate missing pred"]
+       "cardboard file, deformable asked", "thorough optimizer", "evaluate lengths", "evaluate missing pred"]
 
 
 @pytest.mark.parametrize("name", BAD)
@@ -257,6 +259,28 @@ def test_bad_input_one_line_error_exit_2_and_no_output(name, case, tmp_path):
     assert needle in lines[0], lines[0]
     assert not (tmp_path / "out" / "poses.csv").exists() and not (tmp_path / "out" / "run.json").exists()
     assert not list((tmp_path).glob("out/.*"))          # no temporary files left either
+
+
+def test_thorough_effort_reaches_the_tracker(case, tmp_path):
+    # --effort thorough sets the budget and the legs' wider floor; an explicit --layers still wins, and
+    # --subject-in-database keeps its tight floors.
+    from pftrack.track.tracker import THOROUGH_LEG_FLOOR, THOROUGH_SEARCH
+
+    a = track_args(case, tmp_path / "o", "--effort", "thorough", "--layers", "1")
+    del a[a.index("--particles"):a.index("--particles") + 2]
+    r = run(*a)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "run.json").read_text())["settings"]
+    assert (s["particles"], s["stage_layers"], s["restarts"]) == (THOROUGH_SEARCH["particles"], 1,
+                                                                   THOROUGH_SEARCH["restarts"])
+    assert (s["prior_min_std"], s["prior_min_std_arms"]) == (THOROUGH_LEG_FLOOR, PRIOR_FLOORS["unseen"][1])
+    assert THOROUGH_LEG_FLOOR > PRIOR_FLOORS["unseen"][0]
+    from pftrack.track.tracker import effort_settings
+
+    seen = effort_settings("thorough", subject_in_database=True)
+    assert (seen["prior_min_std"], seen["prior_min_std_arms"]) == PRIOR_FLOORS["seen"]
+    with pytest.raises(PftrackError, match="unknown search effort"):
+        effort_settings("fast")
 
 
 def test_cardboard_body_tracks(case, tmp_path):

@@ -65,6 +65,7 @@ from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
 from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES,
                           PARTITIONED_PARTICLES, partitioned_search)
+from .restarts import combine_tracks
 from .start import repair_start_pose
 
 METHODS = ("apf", "optimizer")
@@ -88,6 +89,41 @@ def prior_floor_settings(subject_in_database: bool) -> dict:
     tracked person's other trials (``True``) or no trial of them (``False``, the default)."""
     legs, arms = PRIOR_FLOORS["seen" if subject_in_database else "unseen"]
     return {"prior_min_std": legs, "prior_min_std_arms": arms}
+
+
+#: Search efforts of the partitioned apf search. "default" is the budget chosen for the
+#: experiment's time target (a third of the optimizer's time); "thorough" is a slower one for
+#: figures read off whole gait cycles (knee and hip flexion curves), chosen on six gait tracks of
+#: trials outside the report's six (docs/gait_analysis.md, "A thorough search"): a larger budget,
+#: a wider leg floor (it only pays with the larger budget) and the mean of two restarts.
+EFFORTS = ("default", "thorough")
+THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2}
+THOROUGH_LEG_FLOOR = 8.0
+
+
+def effort_settings(effort: str, subject_in_database: bool = False) -> dict:
+    """The ``TrackerSettings`` fields of a search effort (:data:`EFFORTS`), the prior floors included.
+
+    Parameters
+    ----------
+    effort : {"default", "thorough"}
+    subject_in_database : bool
+        The database holds the tracked person's other trials: the tight "seen" floors, which
+        "thorough" keeps (its wider leg floor was chosen for people the database has never seen).
+
+    Returns
+    -------
+    dict
+        Fields to pass to :class:`TrackerSettings` (explicit settings given after them win).
+    """
+    if effort not in EFFORTS:
+        raise PftrackError(f"unknown search effort {effort!r} (choose {', '.join(EFFORTS)})")
+    kw = prior_floor_settings(subject_in_database)
+    if effort == "thorough":
+        kw.update(THOROUGH_SEARCH)
+        if not subject_in_database:
+            kw["prior_min_std"] = THOROUGH_LEG_FLOOR
+    return kw
 
 
 def _prior_floor(s) -> float | np.ndarray:
@@ -132,6 +168,7 @@ class TrackerSettings:
     root_std_frac: float = 0.01       # proposal std of the root, fraction of body height
     max_evals: int = DEFAULT_MAX_EVALS
     refine_evals: int = 0             # apf: polish the best particle with this many Powell evaluations
+    restarts: int = 1                 # track this many times (seeds seed, seed + 1, ...) and report the mean (track.restarts)
     robust_k: float = 5.0             # Huber threshold (Mahalanobis) of E_static and E_dyn; 0: Gaussian
     lost_factor: float = 4.0          # E_lik above lost_factor x running median ...
     lost_min: float = 1.5             # ... and above this (region px^2) -> lost
@@ -156,6 +193,8 @@ class TrackerSettings:
             raise PftrackError(f"unknown apf search {self.search!r} (choose {', '.join(SEARCHES)})")
         if self.dynamics not in DYNAMICS:
             raise PftrackError(f"unknown dynamics {self.dynamics!r} (choose {', '.join(DYNAMICS)})")
+        if not (isinstance(self.restarts, (int, np.integer)) and self.restarts >= 1):
+            raise PftrackError(f"restarts must be an integer >= 1, got {self.restarts!r}")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
         floors = (self.prior_min_std, self.prior_min_std if self.prior_min_std_arms is None
@@ -206,6 +245,23 @@ class TrackResult:
         return PoseTable(frame=np.arange(n), time_s=np.arange(n) / float(fps),
                          angles=self.states[:, :N_BONES], joints=self.joints,
                          spread=self.spread, energy=self.energy, status=list(self.status))
+
+
+class _HeldMasks:
+    """Frames kept bit-packed for the passes of the restarts (one bit per pixel, not one byte)."""
+
+    def __init__(self, masks: Iterable[np.ndarray]):
+        self._frames = []
+        for m in masks:
+            m = np.asarray(m)
+            self._frames.append((np.packbits(m != 0), m.shape))
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def __iter__(self):
+        for bits, shape in self._frames:
+            yield np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape)
 
 
 def center_of_mass(mask: np.ndarray) -> np.ndarray | None:
@@ -386,8 +442,36 @@ class Tracker:
         init = np.asarray(init_states, float)
         if init.shape != (2, N_DOF) or not np.isfinite(init).all():
             raise PftrackError("tracking starts from the finite 16-DOF states of the first two frames")
+        if self.settings.restarts == 1:
+            return self._track_once(masks, init, self.seed, progress, inspect)
+        return self._track_restarts(masks, init, progress, inspect)
+
+    def _track_restarts(self, masks, init, progress, inspect) -> TrackResult:
+        """``settings.restarts`` tracks (seeds ``seed``, ``seed + 1``, ...) combined by :func:`combine_tracks`."""
+        k = self.settings.restarts
+        held = _HeldMasks(masks)             # every pass reads the frames again
+        n = len(held)
+        runs = []
+        for r in range(k):
+            # The bar advances over the K passes together: frame t of pass r is (r n + t + 1) / K frames done.
+            step = (lambda t, r=r: progress((r * n + t + 1) // k - 1)) if progress else None
+            runs.append(self._track_once(held, init, self.seed + r, step, inspect if r == 0 else None))
+        c = combine_tracks([x.states for x in runs], [x.spread for x in runs], [x.energy for x in runs])
+        ref = runs[c.reference]
+        joints = np.full((n, 15, 2), np.nan)
+        good = np.isfinite(c.states).all(axis=1)
+        if good.any():
+            joints[good] = self.body.joints(c.states[good])
+        labels = dict(ref.labels) | {"restarts": {"seeds": [self.seed + r for r in range(k)],
+                                                  "reference_seed": self.seed + c.reference,
+                                                  "frames_aligned": c.exchanged}}
+        return TrackResult(c.states, c.spread, c.energy, list(ref.status), np.sum([x.seconds for x in runs], axis=0),
+                           joints, settings=dict(ref.settings) | {"seed": self.seed}, labels=labels)
+
+    def _track_once(self, masks, init: np.ndarray, seed: int, progress, inspect) -> TrackResult:
+        """One track of the sequence with the generator seeded by ``seed`` (see :meth:`track`)."""
         s = self.settings
-        rng = np.random.default_rng(self.seed)
+        rng = np.random.default_rng(seed)
         cache = FrameDistanceCache(self.index)
         states, spreads, energies, status, seconds = [], [], [], [], []
         last: list[int] = []              # the two latest frames with an estimate
@@ -493,7 +577,7 @@ class Tracker:
         if good.any():
             joints[good] = self.body.joints(S[good])
         return TrackResult(S, spread, np.array(energies), status, np.array(seconds),
-                           joints, settings=asdict(s) | {"seed": self.seed},
+                           joints, settings=asdict(s) | {"seed": seed},
                            labels={"relabelled": relabelled, "start_repairs": repairs})
 
     def _coast(self, lik, prior, model, x1, x2, x0, rng):
