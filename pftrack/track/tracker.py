@@ -427,6 +427,10 @@ class Tracker:
               inspect: Callable | None = None) -> TrackResult:
         """Track a sequence of binary silhouettes, starting from the poses of its first two frames.
 
+        With ``settings.restarts`` K > 1 the frames are held (bit-packed) and tracked K times with the
+        seeds ``seed``, ``seed + 1``, ...; the result is their per-frame mean (:mod:`pftrack.track.restarts`),
+        with the statuses and labels of the track of lowest total energy, and K passes' seconds per frame.
+
         Parameters
         ----------
         masks : iterable of (H, W) arrays
