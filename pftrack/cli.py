@@ -614,8 +614,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="apf: polish the best particle with E Powell evaluations per frame (default off; "
                         "docs/results.md measures it)")
     t.add_argument("--effort", choices=("default", "thorough"), default="default",
-                   help="apf: the search's budget. thorough: 600 particles x 3 layers per stage, a wider prior "
-                        "on the legs and the mean of 2 restarts, for closer knee and hip curves in the gait report; "
+                   help="apf: the search's budget. thorough: 600 particles x 3 layers per stage, wider priors "
+                        "on the legs and the dynamics and the mean of 2 restarts, for closer knee and hip curves in "
+                        "the gait report; "
                         "many times slower (docs/gait_analysis.md measures both); --particles, --layers and "
                         "--restarts still override (default: default)")
     t.add_argument("--restarts", type=_positive_int, metavar="K",

@@ -20,7 +20,7 @@ from pftrack.io import list_frame_files, natural_key, open_frame_folder, read_ma
 from pftrack.posesio import STATUSES, PoseTable, read_poses_csv, write_poses_csv
 from pftrack.render.shapes import default_shapes, holdout_shape
 from pftrack.sources import default_motions
-from pftrack.track.tracker import PRIOR_FLOORS
+from pftrack.track.tracker import PRIOR_FLOORS, TrackerSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 N_FRAMES = 12
@@ -274,6 +274,7 @@ def test_thorough_effort_reaches_the_tracker(case, tmp_path):
     assert (s["particles"], s["stage_layers"], s["restarts"]) == (THOROUGH_SEARCH["particles"], 1,
                                                                    THOROUGH_SEARCH["restarts"])
     assert (s["prior_min_std"], s["prior_min_std_arms"]) == (THOROUGH_LEG_FLOOR, PRIOR_FLOORS["unseen"][1])
+    assert s["dynamics_min_std"] == THOROUGH_SEARCH["dynamics_min_std"] > TrackerSettings().dynamics_min_std
     assert THOROUGH_LEG_FLOOR > PRIOR_FLOORS["unseen"][0]
     from pftrack.track.tracker import effort_settings
 

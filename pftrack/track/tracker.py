@@ -95,9 +95,10 @@ def prior_floor_settings(subject_in_database: bool) -> dict:
 #: experiment's time target (a third of the optimizer's time); "thorough" is a slower one for
 #: figures read off whole gait cycles (knee and hip flexion curves), chosen on six gait tracks of
 #: trials outside the report's six (docs/gait_analysis.md, "A thorough search"): a larger budget,
-#: a wider leg floor (it only pays with the larger budget) and the mean of two restarts.
+#: a wider leg floor (it only pays with the larger budget), a looser AR(2) noise floor (the local
+#: dynamics are other people's too) and the mean of two restarts.
 EFFORTS = ("default", "thorough")
-THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2}
+THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2, "dynamics_min_std": 3.0}
 THOROUGH_LEG_FLOOR = 8.0
 
 
