@@ -187,6 +187,13 @@ def test_identity_overrides_are_typed_and_checked():
     assert o == {"robust_k": 0.0, "relabel": False, "repair_start": True, "region_size": 20}
     with pytest.raises(PftrackError, match="TrackerSettings field"):
         parse_overrides(["no_such_setting=1"])
+    # Fields without a scalar default take JSON: the weights (None by default) become a tuple.
+    assert parse_overrides(["weights=[60, 1, 0.3]", "couple_arms=true"]) == {
+        "weights": (60, 1, 0.3), "couple_arms": True}
+    with pytest.raises(PftrackError, match="JSON"):
+        parse_overrides(["weights=60,1"])
+    with pytest.raises(PftrackError, match="of type int"):
+        parse_overrides(["region_size=many"])
 
 
 def test_labels_benchmark_finds_the_exchanges_on_clean_walks():

@@ -42,7 +42,16 @@ def parse_overrides(items) -> dict:
         if not sep or name not in known:
             raise PftrackError(f"--set {item!r}: use NAME=VALUE with a TrackerSettings field")
         cur = getattr(defaults, name)
-        out[name] = (value not in ("0", "false", "False")) if isinstance(cur, bool) else type(cur)(value)
+        try:
+            if cur is None or isinstance(cur, (tuple, list)):
+                # weights, couple_arms, stages: a JSON value ("[60, 1, 0.3]", "null", "true")
+                v = json.loads(value)
+                out[name] = tuple(v) if isinstance(v, list) else v
+            else:
+                out[name] = (value not in ("0", "false", "False")) if isinstance(cur, bool) else type(cur)(value)
+        except ValueError:
+            kind = "a JSON value" if cur is None or isinstance(cur, (tuple, list)) else f"a value of type {type(cur).__name__}"
+            raise PftrackError(f"--set {item!r}: {name} takes {kind}") from None
     return out
 
 
