@@ -83,6 +83,8 @@ def test_combine_skips_missing_frames_and_keeps_the_reference_unknown():
 def test_restarts_setting_is_checked():
     with pytest.raises(PftrackError, match="restarts"):
         TrackerSettings(restarts=0)
+    with pytest.raises(PftrackError, match="optimizer"):
+        TrackerSettings(method="optimizer", restarts=2)
 
 
 @pytest.fixture(scope="module")
@@ -100,6 +102,7 @@ def test_tracker_restarts_equal_the_combined_single_tracks(case):
     done = []
     r = Tracker(db, body, TrackerSettings(restarts=2, **kw), seed=3).track(iter(seq.masks), seq.truth[:2],
                                                                            progress=done.append)
+    assert not np.allclose(singles[0].states[2:], singles[1].states[2:])    # the seeds do differ
     c = combine_tracks([x.states for x in singles], [x.spread for x in singles], [x.energy for x in singles])
     np.testing.assert_allclose(r.states, c.states, atol=1e-9)
     np.testing.assert_allclose(r.spread, c.spread, atol=1e-9)

@@ -68,7 +68,7 @@ def relabel(states: np.ndarray, legs: bool = False, arms: bool = False) -> np.nd
 
 
 def label_variants(state: np.ndarray) -> np.ndarray:
-    """(4, 16) the state as given, legs exchanged, arms exchanged, both exchanged."""
+    """(4, ..., 16) the state(s) as given, arms exchanged, legs exchanged, both exchanged (in that order)."""
     return np.stack([relabel(state, legs=lg, arms=am) for lg in (False, True) for am in (False, True)])
 
 

@@ -65,15 +65,11 @@ def align_labels(states: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray,
     variant : (F,) int, 0 as given, 1 arms, 2 legs, 3 both exchanged (:func:`label_variants`' order)
     """
     s, r = np.asarray(states, float), np.asarray(reference, float)
-    aligned, variant = s.copy(), np.zeros(len(s), dtype=np.int64)
-    for t in range(len(s)):
-        if not (np.isfinite(s[t]).all() and np.isfinite(r[t]).all()):
-            continue
-        v = label_variants(s[t])
-        d = (wrap_deg(v[:, :N_BONES] - r[t, :N_BONES]) ** 2).sum(axis=1)
-        variant[t] = int(np.argmin(d))
-        aligned[t] = v[variant[t]]
-    return aligned, variant
+    variants = label_variants(s)                                              # (4, F, 16)
+    d = (wrap_deg(variants[..., :N_BONES] - r[:, :N_BONES]) ** 2).sum(axis=2)  # (4, F)
+    known = np.isfinite(s).all(axis=1) & np.isfinite(r).all(axis=1)
+    variant = np.where(known, np.argmin(np.where(known, d, 0.0), axis=0), 0)
+    return variants[variant, np.arange(len(s))], variant
 
 
 def combine_tracks(states, spreads, energies) -> Combined:

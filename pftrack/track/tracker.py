@@ -196,6 +196,9 @@ class TrackerSettings:
             raise PftrackError(f"unknown dynamics {self.dynamics!r} (choose {', '.join(DYNAMICS)})")
         if not (isinstance(self.restarts, (int, np.integer)) and self.restarts >= 1):
             raise PftrackError(f"restarts must be an integer >= 1, got {self.restarts!r}")
+        if self.restarts > 1 and self.method == "optimizer":
+            raise PftrackError("restarts are for the particle search: the optimizer's track does not depend on "
+                               "the seed, so each restart would repeat it")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
         floors = (self.prior_min_std, self.prior_min_std if self.prior_min_std_arms is None
