@@ -8,7 +8,8 @@ Per trial, as a user would with the command line (each step cached in ``DIR``): 
 without any trial of the trial's subject (5 body shapes), the trial rendered with the held-out shape
 ``holdout_m_broad`` (``--parts``), a body model built from its frame 0, and the track from its true
 frames 0 and 1 into ``DIR/NAME_TRIAL``; then the validation table of
-:mod:`pftrack.analysis.validate` for the tracks (and the truth) against the mocap. ``--set``
+:mod:`pftrack.analysis.validate` for the tracks (and the truth) against the mocap, and each track's joint
+angle error against the render's truth three ways (as labelled, best labelling, frames exchanged). ``--set``
 overrides ``TrackerSettings`` fields after ``--effort``'s, as in :mod:`pftrack.bench.identity`.
 """
 
@@ -89,7 +90,29 @@ def run(mocap: list[str], work: Path, trials: list[str], settings: dict, seed: i
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as ex:
         list(ex.map(_track_one, jobs_))
     rows = run_validation(mocap, trials, FPS, {t: str(work / f"{name}_{t}") for t in trials})
-    return format_table(rows)
+    return format_table(rows) + "\n\n" + tracking_errors(work, trials, name)
+
+
+def tracking_errors(work: Path, trials: list[str], name: str) -> str:
+    """The tracks' joint angle errors against their renders' truth, three ways (DESIGN.md): as labelled,
+    with the better whole-track labelling, and the fraction of frames exchanged (frames 2 on)."""
+    import numpy as np
+
+    from ..evaluation.metrics import label_errors
+    from ..posesio import read_poses_csv
+
+    lines = ["| trial | joint angle error (°) | best labelling (°) | frames exchanged |", "|---|---|---|---|"]
+    figs = []
+    for t in trials:
+        truth, track = read_poses_csv(work / f"r_{t}" / "truth.csv"), read_poses_csv(work / f"{name}_{t}" / "poses.csv")
+        n = min(len(truth.frame), len(track.frame))
+        f = label_errors(track.angles[2:n], truth.angles[2:n]).figures()
+        figs.append(f)
+        lines.append(f"| {t} | {f['jae_deg']:.2f} | {f['jae_relabelled_deg']:.2f} | {f['frames_exchanged']:.1%} |")
+    m = {k: float(np.mean([f[k] for f in figs])) for k in figs[0]}
+    lines.append(f"| **mean of {len(figs)}** | {m['jae_deg']:.2f} | {m['jae_relabelled_deg']:.2f} | "
+                 f"{m['frames_exchanged']:.1%} |")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
