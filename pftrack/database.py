@@ -104,6 +104,21 @@ class MotionDatabase:
         gone = set(motions)
         return self.subset([k for k, s in enumerate(self.sequences) if s.motion not in gone])
 
+    def time_reversed(self) -> "MotionDatabase":
+        """The database with every sequence played backward (rows reversed within each sequence).
+
+        For a track run backward in time (``pftrack.track.rewind``): its chunked retrieval and
+        its AR(2) models then see motion in the order the frames come. Poses, roots and
+        features are the same rows, reordered; ``frame`` counts from each sequence's new start.
+        """
+        rows = np.concatenate([np.arange(s.start + s.n_frames - 1, s.start - 1, -1) for s in self.sequences]
+                              ) if self.sequences else np.zeros(0, int)
+        n_frames = np.array([s.n_frames for s in self.sequences], np.int64)[self.seq[rows]] if len(rows) else 0
+        frame = (n_frames - 1 - self.frame[rows]).astype(self.frame.dtype)
+        return MotionDatabase(self.angles[rows], self.root[rows], self.features[rows], self.seq[rows], frame,
+                              self.lengths, list(self.sequences), self.fps,
+                              dict(self.meta) | {"time_reversed": not self.meta.get("time_reversed", False)})
+
     def resampled(self, fps: float) -> "MotionDatabase":
         """The database at another frame rate (see :func:`resample_database`)."""
         return resample_database(self, fps)

@@ -62,6 +62,7 @@ from ..posesio import PoseTable
 from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
                   annealed_search)
 from .labels import consistent_labels, joint_labels, label_variants, relabel
+from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
@@ -77,6 +78,8 @@ DYNAMICS = ("local", "global")
 
 # The joint angles of the arms, from the bone table's parts.
 _ARM_ANGLES = [i for i, b in enumerate(BONE_TABLE[:N_JOINT_ANGLES]) if b.part in ("l_arm", "r_arm")]
+# Seconds of the first frames held for rewinding an incomplete start (the video job reads two ahead).
+REWIND_HOLD_S = 2.0
 
 # The static prior's floors (degrees: torso, head and legs; arms) by what the database holds of the
 # tracked person, each chosen on training trials under its protocol (docs/tracking.md, "The static
@@ -189,6 +192,9 @@ class TrackerSettings:
     coast_gain: float = 100.0         # coasting: E_static and E_dyn weighted up by this (100: about the prediction)
     coast_area: float = 0.8           # a silhouette under this fraction of its running area ...
     coast_height: float = 0.85        # ... or height (both over the predicted model's, lost_window good frames)
+    # An incomplete start (frame 0 smaller than coast_area / coast_height of the first seconds' whole
+    # silhouettes) is tracked again backward from this many frames past its end (track.rewind); 0: never.
+    rewind: int = 10
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -348,6 +354,7 @@ class Tracker:
         # Floor of the partitioned search's diffusion: 0.3 deg, 0.1 % of the stature (about a pixel's tenth).
         self._prior_floor = _prior_floor(self.settings)
         self._diffusion_floor = np.r_[np.full(N_BONES, 0.3), np.full(N_DOF - N_BONES, 0.001 * self._height)]
+        self._backward_tracker: Tracker | None = None
 
     # -- the local models ------------------------------------------------------------------
 
@@ -495,9 +502,16 @@ class Tracker:
         sizes: deque[tuple[float, float]] = deque(maxlen=s.lost_window)   # of good frames: mask_size
         n_coast = 0                       # frames coasted in a row
         run_incomplete = False            # ... and whether an incomplete silhouette began or joined the run
+        # The first seconds' frames, bit-packed, and their sizes, for rewinding an incomplete start.
+        hold = int(round(REWIND_HOLD_S * float(self.db.fps))) if s.rewind > 0 else 0
+        head: list[tuple[np.ndarray, tuple]] = []
+        head_sizes: list[tuple[float, float]] = []
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
+            if t < hold:
+                head.append((np.packbits(mask != 0), mask.shape))
+                head_sizes.append((np.nan, np.nan))
             # One pass over the mask for its centroid, feature and size (pftrack._mask_kernels).
             counts = mask_counts(mask) if mask.ndim == 2 else None
             com = _centroid_from_counts(*counts) if counts is not None else center_of_mass(mask)
@@ -526,6 +540,8 @@ class Tracker:
                 cache.set_pose(t, x[:N_BONES])
                 ok_energies.append(e_lik)
                 sizes.append(mask_size(mask, self.body, x, counts))
+                if t < hold:
+                    head_sizes[t] = sizes[-1]
             else:
                 x1, x2 = states[last[-1]], states[last[-2]]
                 prediction = (model_next.predict(x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES])
@@ -548,6 +564,8 @@ class Tracker:
                 level = _median(ok_energies) if ok_energies else np.inf
                 e_lik = float(obj.terms(x[None])[0][0])
                 size = mask_size(mask, self.body, x0, counts)
+                if t < hold:
+                    head_sizes[t] = size
                 bad = degenerate or (len(ok_energies) >= 3 and e_lik > max(s.lost_factor * level, s.lost_min))
                 short = _incomplete(size, sizes, s.coast_area, s.coast_height)
                 # A person coming out of clutter is still damaged after the silhouette is whole enough
@@ -585,6 +603,7 @@ class Tracker:
                 progress(t)
         if not states:
             raise PftrackError("no frames to track")
+        rewound = self._rewind(head, head_sizes, states, spreads, energies, status, seconds, seed) if head else []
         S, spread = np.array(states), np.array(spreads)
         relabelled = {}
         if s.relabel:
@@ -595,7 +614,30 @@ class Tracker:
             joints[good] = self.body.joints(S[good])
         return TrackResult(S, spread, np.array(energies), status, np.array(seconds),
                            joints, settings=asdict(s) | {"seed": seed},
-                           labels={"relabelled": relabelled, "start_repairs": repairs})
+                           labels={"relabelled": relabelled, "start_repairs": repairs, "rewound": rewound})
+
+    def _rewind(self, head, head_sizes, states, spreads, energies, status, seconds, seed) -> list[int]:
+        """Track an incomplete start again backward (:mod:`.rewind`), in place; the frames replaced."""
+        s = self.settings
+        k = incomplete_start(head_sizes, s.coast_area, s.coast_height)
+        end = k + s.rewind
+        if k == 0 or end >= len(head) or status[end] != "ok" or status[end - 1] != "ok":
+            return []
+        masks = (np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape) for bits, shape in head[end::-1])
+        back = self._backward()._track_once(masks, np.stack([states[end], states[end - 1]]), seed, None, None)
+        for t in range(end - 1):
+            seconds[t] += back.seconds[end - t]
+        return splice_backward({"states": states, "spreads": spreads, "energies": energies, "status": status},
+                               {"states": back.states, "spreads": back.spread, "energies": back.energy,
+                                "status": back.status}, end)
+
+    def _backward(self) -> "Tracker":
+        """This tracker over the database played backward, for :meth:`_rewind` (built once)."""
+        if self._backward_tracker is None:
+            settings = replace(self.settings, rewind=0, relabel=False, restarts=1, repair_start=False)
+            self._backward_tracker = Tracker(self.db.time_reversed(), self.body, settings, seed=self.seed,
+                                             scorer_factory=self.scorer_factory)
+        return self._backward_tracker
 
     def _coast(self, lik, prior, model, x1, x2, x0, rng):
         """Search a frame whose silhouette is not trusted: the static prior and the dynamics weighted
