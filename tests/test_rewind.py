@@ -87,17 +87,22 @@ def test_time_reversed_database_plays_each_sequence_backward():
     assert r.meta["time_reversed"] and not rr.meta["time_reversed"]
 
 
-@pytest.fixture(scope="module")
-def case():
+def _case(cut=CUT, keep=0.65):
+    """The walk, its first ``cut`` masks keeping the top ``keep`` of their height, a start pose off."""
     db, seq = gait_model_case(N_FRAMES, FPS, WALK_SEED)
     masks = seq.masks.copy()
-    for t in range(CUT):
+    for t in range(cut):
         rows = np.flatnonzero(masks[t].any(axis=1))
-        masks[t, rows[0] + int(0.65 * (rows[-1] - rows[0])):] = 0
+        masks[t, rows[0] + int(keep * (rows[-1] - rows[0])):] = 0
     start = seq.truth[:2].copy()
     for b, d in (("l_thigh", 15.0), ("r_thigh", -15.0), ("l_shin", 15.0), ("r_shin", -10.0)):
         start[:, BONE_INDEX[b]] += d
     return db, seq, masks, start
+
+
+@pytest.fixture(scope="module")
+def case():
+    return _case()
 
 
 def _track(case, **settings):
@@ -124,3 +129,15 @@ def test_a_whole_start_is_not_rewound(case):
     db, seq, _, _ = case
     r = Tracker(db, seq.bodies["deformable"], TrackerSettings(), seed=0).track(iter(seq.masks), seq.truth[:2])
     assert r.labels["rewound"] == []
+
+
+if __name__ == "__main__":
+    # The figures of docs/video_tracking.md, "Rewinding an incomplete start": the mean joint angle
+    # error over the rewound frames, forward and rewound, for a few incomplete starts.
+    for cut, keep in ((3, 0.65), (5, 0.65), (5, 0.8)):
+        c = _case(cut, keep)
+        fwd, rew = _track(c, rewind=0), _track(c)
+        k = rew.labels["rewound"]
+        e_f, e_r = (per_frame_joint_error(r.states, c[1].truth)[k].mean() for r in (fwd, rew))
+        print(f"first {cut} frames keep {keep:.0%} of the height: {len(k)} frames rewound, "
+              f"forward {e_f:.2f} deg, rewound {e_r:.2f} deg")

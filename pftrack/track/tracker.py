@@ -24,6 +24,11 @@ by the silhouette chunk alone and, if that explains the frame better, marks it
 ``reinit``. A frame with an empty silhouette is ``no_silhouette`` (no estimate,
 NaN state) and the track resumes from the last two estimates after it.
 
+A start on incomplete silhouettes (clutter, a person entering the frame) is
+**rewound** after the last frame: the frames before the first run of whole
+silhouettes are tracked again backward from the track ``rewind`` frames past
+them, over the database played backward (:mod:`.rewind`).
+
 The left/right labels (docs/tracking.md, "Labels") are kept by three named steps:
 
 - **robust start** (frames 0 and 1): each limb of the given poses is checked
@@ -241,7 +246,8 @@ class TrackResult:
         What the tracker changed in the labels, for ``run.json``: ``relabelled``,
         limb group (``legs``, ``arms``) -> frames whose left/right labels the
         track-level decision exchanged (their ``ok`` status becomes ``relabel``);
-        ``start_repairs``, the limbs of the start poses that were repaired.
+        ``start_repairs``, the limbs of the start poses that were repaired;
+        ``rewound``, the frames of an incomplete start tracked again backward.
     """
 
     states: np.ndarray
