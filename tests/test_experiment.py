@@ -123,6 +123,13 @@ def test_quick_run_files_and_structure(quick_run):
     assert {p["method"] for p in r["speed_accuracy"]} == {"apf", "optimizer"}
     text = (out / "results.md").read_text()
     assert "LD+DM/apf" in text and "Wilcoxon" in text
+    # The machine and libraries, which the optimizer's figures can depend on (docs/results.md, "Machines").
+    from llvmlite import binding
+    import scipy
+    m = r["config"]["machine"]
+    assert m["jit_target"] == binding.get_host_cpu_name() and m["cpus"] >= 1
+    assert r["config"]["versions"]["scipy"] == scipy.__version__
+    assert f"kernels compiled for {m['jit_target']}" in text and f"scipy {scipy.__version__}" in text
 
 
 def test_quick_run_statistics_recomputed_from_per_sequence_numbers(quick_run):
@@ -438,8 +445,9 @@ def test_old_results_without_the_new_keys_still_report(fake_protocol, capsys):
     r, _ = fake_protocol.run("trial")
     old = json.loads(json.dumps(r))
     old["config"]["mocap"] = old["config"]["mocap"][0]          # one folder, as a string
-    for k in ("holdout", "trial_subjects"):
+    for k in ("holdout", "trial_subjects", "versions"):
         del old["config"][k]
+    old["config"]["machine"] = {k: old["config"]["machine"][k] for k in ("cpus", "platform", "python")}
     for s in old["sequences"]:
         del s["subject"], s["db_motions"]
         for x in s["results"].values():
@@ -464,7 +472,7 @@ def test_old_results_without_the_new_keys_still_report(fake_protocol, capsys):
     assert "jae_relabelled_deg" in o and "frames_exchanged" in o and "trial held out" in o
     assert main(["--quiet", "compare", "--results", str(path), "--write-report"]) == 0
     text = (path.parent / "results.md").read_text()
-    assert "without its trial" in text and "80 % (5 of 5)" in text
+    assert "without its trial" in text and "80 % (5 of 5)" in text and "kernels compiled for" not in text
 
 
 # -- the command line --------------------------------------------------------------------------

@@ -139,6 +139,8 @@ def test_run_json_fields(case, tracked):
     # Without --subject-in-database: the wider prior for people the database has never seen.
     assert (s["prior_min_std"], s["prior_min_std_arms"]) == PRIOR_FLOORS["unseen"]
     assert set(run_["versions"]) >= {"pftrack", "numpy", "scipy", "numba", "opencv"}
+    assert run_["machine"]["cpus"] >= 1 and set(run_["machine"]) == {"cpus", "platform", "python", "cpu_model",
+                                                                      "jit_target"}
     assert len(run_["frame_seconds"]) == N_FRAMES and all(x >= 0 for x in run_["frame_seconds"])
     assert sum(run_["frames_per_status"].values()) == N_FRAMES
     assert set(run_["frames_per_status"]) == set(STATUSES)

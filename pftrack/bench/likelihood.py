@@ -17,12 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import time
 
 import numpy as np
 
+from ..environment import cpu_model, jit_target
 from ..pose import BONE_INDEX, JOINT_INDEX, N_BONES, forward_kinematics
 
 #: Bone lengths (region pixels) of a person 100 px tall, feet to head top.
@@ -133,17 +133,6 @@ def _opencv_loop(observed_dt32: np.ndarray, polys: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int = 0,
                              verbose: bool = True) -> dict:
     """Time the likelihood three ways on the same inputs; return (and print) the rates.
@@ -235,7 +224,7 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         "runs": runs,
         "median_rel_energy_diff_vs_opencv": float(np.median(np.abs(e_numba[ok] - e_cv[ok])
                                                             / np.maximum(e_cv[ok], 1e-12))),
-        "machine": {"nproc": os.cpu_count(), "cpu": _cpu_model(), "numba": numba.__version__,
+        "machine": {"nproc": os.cpu_count(), "cpu": cpu_model() or "unknown", "jit_target": jit_target(), "numba": numba.__version__,
                     "threading_layer": numba.threading_layer(), "opencv": cv2.__version__,
                     "opencv_threads": cv2.getNumThreads()},
     }

@@ -38,8 +38,6 @@ labelling and by its frames exchanged (:func:`pftrack.evaluation.metrics.label_e
 from __future__ import annotations
 
 import json
-import os
-import platform
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -47,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..environment import machine, versions
 from ..errors import PftrackError
 from ..fileio import read_json, write_text_atomic
 from ..parallel import process_pool
@@ -442,8 +441,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
                             "excluded_tuning_trials": excluded, "db_source": db_source,
                             "db_rows": len(db), "db_sequences": len(db.sequences),
                             "tracker_settings": base,
-                            "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                                        "python": platform.python_version()}}
+                            "machine": machine(), "versions": versions()}
     results = {"format": FORMAT, "version": FORMAT_VERSION,
                "created": time.strftime("%Y-%m-%d %H:%M:%S"),
                "config": config, "conditions": conds, "sequences": seqs,

@@ -32,6 +32,17 @@ def _weights(ts: dict) -> str:
 
     return f"per body model: DM {DEFAULT_WEIGHTS}, CM {CARDBOARD_WEIGHTS}"
 
+
+def _machine(c: dict) -> str:
+    """The CPU and libraries in words; empty for results.json written before they were recorded."""
+    m, v = c["machine"], c.get("versions") or {}
+    parts = [f"{m['cpu_model']}" if m.get("cpu_model") else "",
+             f"kernels compiled for {m['jit_target']}" if m.get("jit_target") else "",
+             ", ".join(f"{k} {v[k]}" for k in ("numpy", "scipy", "numba") if k in v)]
+    parts = [p for p in parts if p]
+    return f"; {'; '.join(parts)}" if parts else ""
+
+
 def _f(x, nd=2):
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{nd}f}"
 
@@ -114,7 +125,7 @@ def render_markdown(results: dict) -> str:
              f"frames capped at {c['frames'] or 'the whole trial'}.",
              f"- apf {_apf_search(ts)}; optimizer (Powell) at most "
              f"{ts['max_evals']} evaluations per frame; weights (a, b, c) {_weights(ts)}; {c['jobs']} worker process(es) "
-             f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load).",
+             f"on {c['machine']['cpus']} CPUs (times are wall time per frame under that load){_machine(c)}.",
              "- Errors exclude the two given frames. Failure: the joint angle error stays above 15° for 5 frames.",
              "- Left/right labels (DESIGN.md): a side-view silhouette is the same with the subject's left and right "
              "limbs exchanged, so each track is scored as labelled, with the better of its two whole-track "

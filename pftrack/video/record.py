@@ -2,25 +2,14 @@
 
 from __future__ import annotations
 
-import platform
 from collections import Counter
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from ..environment import machine, versions
 from ..posesio import STATUSES
-
-
-def versions() -> dict:
-    """Versions of pftrack and the libraries whose numbers a result depends on."""
-    import cv2
-    import numba
-    import scipy
-
-    return {"pftrack": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "numba": numba.__version__, "opencv": cv2.__version__}
 
 
 def database_summary(db) -> dict:
@@ -43,6 +32,7 @@ def track_record(result, settings, seed: int, fps: float, body, db, setup_s: flo
         "body": {"kind": body.kind, "K": body.K, "height_px": body.height_px},
         "database": database_summary(db),
         "versions": versions(),
+        "machine": machine(),
         # The four statuses always, and any other the tracker reported (e.g. a newer tracker's).
         "frames_per_status": {s: counts.get(s, 0) for s in STATUSES}
                              | dict(sorted(counts.items())),
