@@ -169,9 +169,10 @@ def test_compass_refine_is_its_numpy_reference(seed):
         e0 = float(obj(x[None])[0])
         step = rng.gamma(2.0, 1.0, 16)
         sweeps = int(rng.integers(1, 9))
-        got = compass_refine(obj, x, e0, step, sweeps=sweeps)
-        want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps)
-        assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
+        for momentum in (True, False):
+            got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum)
+            want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps, momentum=momentum)
+            assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
 
 
 def _solve_log_beta_reference(g, hi):

@@ -60,6 +60,40 @@ def test_compass_refine_reaches_the_minimum_of_a_quadratic():
     assert e < 1e-4 and n > 0
 
 
+@pytest.mark.parametrize("momentum", [True, False])
+def test_compass_momentum_probes_only_the_direction_that_improved(momentum):
+    """Sweep 1 from below the minimum improves every DOF with its + probe; with momentum, sweep 2
+    scores the 16 + probes only (each one DOF above the moved state), without it all 32."""
+    calls = []
+    f0 = quadratic(TARGET, SCALE)
+
+    def f(states):
+        calls.append(np.array(states, float, copy=True))
+        return f0(states)
+
+    x0 = TARGET - 3.0
+    compass_refine(f, x0, float(f0(x0)[0]), step=np.full(N_DOF, 1.0), sweeps=2, momentum=momentum)
+    probes1, probes2 = calls[0], calls[2]          # calls[1]: the first sweep's combined move
+    assert len(probes1) == 32 and len(calls[1]) == 1
+    moved = calls[1][0]
+    np.testing.assert_allclose(moved, x0 + 1.0)     # every DOF moved by its + step
+    if momentum:
+        assert len(probes2) == 16
+        np.testing.assert_allclose(probes2 - moved, np.eye(N_DOF), atol=1e-12)
+    else:
+        assert len(probes2) == 32
+
+
+def test_compass_momentum_reaches_the_minimum_in_fewer_evaluations():
+    f = quadratic(TARGET, SCALE)
+    x0 = TARGET + np.r_[np.full(14, 7.3), -6.2, 5.7]
+    runs = {m: compass_refine(f, x0, float(f(x0)[0]), step=np.full(N_DOF, 1.0), sweeps=60, min_step=1e-3,
+                              momentum=m) for m in (True, False)}
+    for x, e, _ in runs.values():
+        np.testing.assert_allclose(x, TARGET, atol=0.01)
+    assert runs[True][2] < runs[False][2]
+
+
 def test_compass_refine_never_raises_the_energy():
     rng = np.random.default_rng(2)
     noise = rng.normal(size=1000)

@@ -110,15 +110,44 @@ def particle_diffusion(x: np.ndarray, dofs, shrink: float, floor: np.ndarray) ->
     return np.linalg.cholesky(cov)
 
 
+def _probe_energies(objective, probes: np.ndarray, last: np.ndarray | None) -> tuple[np.ndarray, int]:
+    """(energies, states scored) of a sweep's 2k probes (the k ``+`` ones, then the ``-`` ones).
+
+    ``last`` (k,): the sign of the probe that improved each DOF in the last sweep (0: none); a
+    DOF with a sign is scored in that direction only, the other probe's energy is +inf, which
+    the sweep's decision reads as no better. None: every probe is scored.
+    """
+    if last is None:
+        return _energies(objective, probes), len(probes)
+    keep = np.concatenate([last >= 0, last <= 0])
+    e = np.full(len(probes), np.inf)
+    e[keep] = _energies(objective, probes[keep])
+    return e, int(np.count_nonzero(keep))
+
+
+def _improving_signs(n_dof: int, d: np.ndarray, e: np.ndarray, energy: float) -> np.ndarray:
+    """(n_dof,) the sign of each DOF's best probe where it lowered ``energy`` (``+`` on a tie, as
+    the sweep's move takes it), 0 elsewhere."""
+    k = len(d)
+    signs = np.zeros(n_dof)
+    improved = np.minimum(e[:k], e[k:]) < energy
+    signs[d[improved]] = np.where(e[:k] <= e[k:], 1.0, -1.0)[improved]
+    return signs
+
+
 def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
                    sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                   min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
+                   min_step: float = 0.05, momentum: bool = False) -> tuple[np.ndarray, float, int]:
     """Batched compass (coordinate pattern) search from ``x``.
 
     Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
     (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
     probe lowered the energy, keeps the combined move if it is better still (else the
     single best probe), and halves the steps of the DOF that did not improve.
+    With ``momentum``, a DOF that one direction improved in the last sweep is probed
+    only in that direction in the next (the other counts as no better): about half
+    the DOF improve in each sweep, so six sweeps score a fifth fewer states (off by
+    default: no more accurate, docs/tracking.md, "Compass momentum").
     The probes and the decision are numba passes (:mod:`._compass`); the same bits
     as :func:`compass_refine_numpy`.
 
@@ -132,13 +161,16 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
         return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step)
     n_angles = min(N_BONES, len(x))
     n_eval = 0
+    last = np.zeros(len(x))
     for _ in range(int(sweeps)):
         d = np.flatnonzero(step > min_step)
         if not len(d):
             break
         probes = compass_probes(x, step, d, n_angles)
-        e = _energies(objective, probes)
-        n_eval += len(probes)
+        e, n = _probe_energies(objective, probes, last[d] if momentum else None)
+        n_eval += n
+        if momentum:
+            last = _improving_signs(len(x), d, e, energy)
         combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles)
         if not n_better:
             continue
@@ -154,13 +186,14 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
 
 def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
                          sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                         min_step: float = 0.05) -> tuple[np.ndarray, float, int]:
+                         min_step: float = 0.05, momentum: bool = False) -> tuple[np.ndarray, float, int]:
     """:func:`compass_refine` by NumPy alone: its reference, the same bits and returns."""
     x = np.asarray(x, float).copy()
     step = np.asarray(step, float).copy()
     n_dof = len(x)
     n_eval = 0
     eye = np.eye(n_dof)
+    last = np.zeros(n_dof)
     for _ in range(int(sweeps)):
         active = step > min_step
         if not active.any():
@@ -168,8 +201,10 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
         d = np.flatnonzero(active)
         probes = np.concatenate([x + eye[d] * step[d, None], x - eye[d] * step[d, None]])
         probes[:, :N_BONES] = wrap_deg(probes[:, :N_BONES])
-        e = _energies(objective, probes)
-        n_eval += len(probes)
+        e, n = _probe_energies(objective, probes, last[d] if momentum else None)
+        n_eval += n
+        if momentum:
+            last = _improving_signs(n_dof, d, e, energy)
         k = len(d)
         e_plus, e_minus = e[:k], e[k:]
         gain = energy - np.minimum(e_plus, e_minus)
@@ -199,7 +234,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        min_std: np.ndarray | float = 0.05, extra: np.ndarray | None = None,
                        refine_sweeps: int = DEFAULT_REFINE_SWEEPS,
                        partitions: dict | None = None, record: list | None = None,
-                       coarse_layers: int = 0) -> APFResult:
+                       coarse_layers: int = 0, refine_momentum: bool = False) -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -217,6 +252,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     min_std : floor of the diffusion standard deviation (per DOF of the 16, or a scalar)
     extra : (E, 16), optional particles put into the first layer (e.g. the initial point)
     refine_sweeps : sweeps of :func:`compass_refine` on the best particle (0: none)
+    refine_momentum : the compass sweeps' ``momentum``
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
     coarse_layers : int
@@ -302,7 +338,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
         degenerate = True
     if refine_sweeps > 0 and np.isfinite(best_e):
         step = np.maximum(np.sqrt(np.diag(cov)) * 0.5, floor)
-        best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps)
+        best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps,
+                                           momentum=refine_momentum)
         n_eval += k
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
 

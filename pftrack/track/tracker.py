@@ -162,6 +162,7 @@ class TrackerSettings:
     stages: tuple[str, ...] = DEFAULT_STAGES
     refine_sweeps: int = DEFAULT_REFINE_SWEEPS  # apf "partitioned": compass-search sweeps on the best particle
     coarse_layers: int = DEFAULT_COARSE_LAYERS  # apf "partitioned": first layers scored on the half-resolution region
+    refine_momentum: bool = False     # apf "partitioned": a DOF the last compass sweep improved probed one way only
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
@@ -416,7 +417,7 @@ class Tracker:
                                   ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
                                   min_std=self._diffusion_floor, extra=x0[None],
                                   refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers,
-                                  record=record)
+                                  refine_momentum=s.refine_momentum, record=record)
 
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
