@@ -546,3 +546,64 @@ def test_bone_table_is_each_joint_angles_mean_error():
     d = bone_table(r)["LD+DM/apf"]
     assert d["l_thigh"] == pytest.approx(3.0) and d["torso"] == 0.0
     assert d["l_upper_arm"] == pytest.approx((170 + 170) / 4)
+
+
+# -- the seeds bench (pftrack.bench.seeds) -------------------------------------------------------
+
+def test_seeds_bench_tracks_the_runs_sequences_against_the_same_databases(fake_protocol):
+    """With a tracker that ignores its seed, every seed gives back the run's own figure, and each
+    track sees the database the run's track of that sequence saw (its subject's trials removed)."""
+    from pftrack.bench.seeds import format_seeds, run_seeds
+
+    r, seen_run = fake_protocol.run("subject", conditions=["LD+DM/apf", "LD+DM/optimizer"])
+    runs_db = {m: dbm for m, dbm in seen_run}                  # motion -> the database its tracks saw
+    path = fake_protocol.dir / "exp" / "results.json"
+    from pftrack.evaluation import protocol
+    seen = []
+    real = protocol._track_one
+
+    def recording(db, seq, settings, seed, model_kind, global_model=None):
+        seen.append((seq.motion, list(db.motions), seed))
+        return real(db, seq, settings, seed, model_kind, global_model)
+
+    protocol._track_one = recording
+    try:
+        s = run_seeds(path, seeds=[3, 5], jobs=1)
+    finally:
+        protocol._track_one = real
+    assert len(seen) == 2 * len(r["sequences"]) and {x[2] for x in seen} == {3, 5}
+    for motion, dbm, _ in seen:
+        assert dbm == runs_db[motion]
+        assert not [m for m in dbm if fake_protocol.subjects[m] == fake_protocol.subjects[motion]]
+    for row, seq in zip(s["sequences"], r["sequences"]):
+        assert row["mean"] == pytest.approx(seq["results"]["LD+DM/apf"]["jae_deg"]) and row["sd"] == 0.0
+    assert s["other"] == "LD+DM/optimizer" and s["comparison"]["mean_diff"] == pytest.approx(0.0)
+    assert "seeds' mean" in format_seeds(s)
+
+
+def test_seeds_bench_summary_by_hand():
+    from pftrack.bench.seeds import summarise_seeds
+
+    results = {"sequences": [{"name": f"s{i}", "results": {"A/apf": {"jae_deg": 1.0 + i},
+                                                          "A/optimizer": {"jae_deg": 2.0}}} for i in range(3)]}
+    errors = np.array([[1.0, 3.0], [2.0, 2.0], [4.0, 8.0]])
+    s = summarise_seeds(results, "A/apf", [0, 1], errors, "A/optimizer")
+    assert [r["mean"] for r in s["sequences"]] == [2.0, 2.0, 6.0]
+    assert s["sequences"][0]["sd"] == pytest.approx(np.sqrt(2.0)) and s["sequences"][2]["max"] == 8.0
+    assert s["per_seed_mean"] == pytest.approx([7.0 / 3.0, 13.0 / 3.0]) and s["seeds_mean"] == pytest.approx(10.0 / 3.0)
+    assert s["comparison"]["mean_diff"] == pytest.approx(10.0 / 3.0 - 2.0) and s["comparison"]["wins"]["b"] == 1
+
+
+def test_seeds_bench_needs_the_runs_database(fake_protocol, capsys):
+    from pftrack.bench.seeds import main
+
+    fake_protocol.run("trial")
+    path = fake_protocol.dir / "exp" / "results.json"
+    r = json.loads(path.read_text())
+    r["config"]["db"] = str(fake_protocol.dir / "gone.npz")
+    path.write_text(json.dumps(r))
+    assert main([str(path), "--seeds", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "gone.npz" in err[0] and "--db" in err[0]
+    assert main([str(path), "--condition", "XX/apf"]) == 2
+    assert "XX/apf" in capsys.readouterr().err
