@@ -224,7 +224,8 @@ def run_likelihood_benchmark(particles: int = 2000, repeats: int = 5, seed: int 
         "runs": runs,
         "median_rel_energy_diff_vs_opencv": float(np.median(np.abs(e_numba[ok] - e_cv[ok])
                                                             / np.maximum(e_cv[ok], 1e-12))),
-        "machine": {"nproc": os.cpu_count(), "cpu": cpu_model() or "unknown", "jit_target": jit_target(), "numba": numba.__version__,
+        "machine": {"nproc": os.cpu_count(), "cpu": cpu_model() or "unknown", "jit_target": jit_target(),
+                    "numba": numba.__version__,
                     "threading_layer": numba.threading_layer(), "opencv": cv2.__version__,
                     "opencv_threads": cv2.getNumThreads()},
     }

@@ -101,7 +101,7 @@ def _run(task: dict) -> float:
 
 
 def run_seeds(results_path: str | Path, seeds=DEFAULT_SEEDS, condition: str = "LD+DM/apf", jobs: int = 1,
-              overrides: dict | None = None, log=print) -> dict:
+              overrides: dict | None = None) -> dict:
     """Track ``results_path``'s sequences again under ``condition`` with each seed; see the module doc."""
     from ..evaluation.protocol import load_results
     from ..parallel import process_pool

@@ -158,7 +158,7 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
     x = np.array(x, dtype=np.float64)
     step = np.array(step, dtype=np.float64)
     if x.ndim != 1 or step.shape != x.shape:
-        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step)
+        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step, momentum)
     n_angles = min(N_BONES, len(x))
     n_eval = 0
     last = np.zeros(len(x))
