@@ -172,6 +172,8 @@ SWEEPS = {
     # sixth sweep, so more sweeps, paid for with fewer particles.
     "sweeps": [{"refine_sweeps": 6}, {"refine_sweeps": 8}, {"particles": 30, "refine_sweeps": 8},
                {"particles": 30, "refine_sweeps": 10}],
+    # The arms, apf's weakest bones against the optimizer (2026-12-24): a second layer on them alone.
+    "arms": [{"stages": ("trunk", "legs", "arms")}, {"stages": ("trunk", "legs", "arms", "arms")}],
 }
 
 
