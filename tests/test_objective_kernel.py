@@ -157,8 +157,10 @@ def test_compass_refine_is_its_numpy_reference(seed):
     poses, prior, model = _models(rng, near_wrap=True)
     target = _states(rng, 1, 0.0, 170.0)[0]
 
+    coarse_target = target + rng.normal(0, 2, 16)   # the half-resolution energy's minimum is elsewhere
+
     def lik(s, level=0):
-        dev = s - target
+        dev = s - (coarse_target if level else target)
         dev[:, :14] = (dev[:, :14] + 180.0) % 360.0 - 180.0
         return 0.01 * (dev * dev).sum(axis=1)
 
@@ -170,9 +172,11 @@ def test_compass_refine_is_its_numpy_reference(seed):
         step = rng.gamma(2.0, 1.0, 16)
         sweeps = int(rng.integers(1, 9))
         for momentum in (True, False):
-            got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum)
-            want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps, momentum=momentum)
-            assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
+            for coarse in (0, 2, sweeps):
+                got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum, coarse_sweeps=coarse)
+                want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps, momentum=momentum,
+                                            coarse_sweeps=coarse)
+                assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
 
 
 def _solve_log_beta_reference(g, hi):

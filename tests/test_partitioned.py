@@ -94,6 +94,51 @@ def test_compass_momentum_reaches_the_minimum_in_fewer_evaluations():
     assert runs[True][2] < runs[False][2]
 
 
+def _two_resolutions(fine_target, coarse_target, calls=None):
+    """An objective whose ``level=1`` energy has its minimum at ``coarse_target``; ``calls`` gets
+    (level, states) of every call."""
+    fine, coarse = quadratic(fine_target, SCALE), quadratic(coarse_target, SCALE)
+
+    def f(states, level=0):
+        if calls is not None:
+            calls.append((level, np.array(states, float, copy=True)))
+        return (coarse if level else fine)(states)
+    return f
+
+
+def test_compass_coarse_sweeps_score_half_resolution_first_then_full():
+    """Two coarse sweeps of four: the first call scores the 32 probes and the start at level 1,
+    the third sweep's first call the probes and the coarse result at level 0, and the returned
+    energy is the full-resolution energy of the returned state."""
+    calls = []
+    f = _two_resolutions(TARGET, TARGET + 0.5, calls)
+    x0 = TARGET + 3.0
+    e0 = float(f(x0)[0])
+    calls.clear()
+    x, e, n = compass_refine(f, x0, e0, step=np.full(N_DOF, 1.0), sweeps=4, coarse_sweeps=2)
+    levels = [lv for lv, _ in calls]
+    first_fine = levels.index(0)
+    assert levels[:first_fine] == [1] * first_fine and set(levels[first_fine:]) == {0}
+    assert len(calls[0][1]) == 33
+    np.testing.assert_array_equal(calls[0][1][-1], x0)
+    assert len(calls[first_fine][1]) % 2 == 1            # the probes and the current state
+    assert n == sum(len(s) for _, s in calls)
+    assert e == float(f(x[None])[0]) and e < e0
+
+
+def test_compass_coarse_sweeps_never_return_worse_than_the_start():
+    """A coarse energy whose minimum lies far from the fine one's pulls the coarse sweeps away;
+    at full resolution the search goes back to its start and still reaches the fine minimum."""
+    f = _two_resolutions(TARGET, TARGET + 20.0)
+    x0 = TARGET + 0.3
+    e0 = float(f(x0)[0])
+    for sweeps in (2, 40):          # all sweeps coarse (the end's check), or coarse then fine
+        x, e, _ = compass_refine(f, x0, e0, step=np.full(N_DOF, 4.0), sweeps=sweeps, coarse_sweeps=2,
+                                 min_step=1e-3)
+        assert e <= e0 and e == float(f(x[None])[0])
+    np.testing.assert_allclose(x, TARGET, atol=0.01)
+
+
 def test_compass_refine_never_raises_the_energy():
     rng = np.random.default_rng(2)
     noise = rng.normal(size=1000)

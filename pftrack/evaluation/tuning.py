@@ -2,14 +2,16 @@
 
 ``python -m pftrack.evaluation.tuning --mocap ../shared/data/cmu [../shared/data/cmu-more]
 [--holdout trial|subject] [--method apf|optimizer] [--frames N] [--sweeps ...]
-[--sequences tuning|extended] [--jobs N --db DB.npz] [--json OUT]``
+[--sequences tuning|extended] [--seeds 0 1 2] [--jobs N --db DB.npz] [--json OUT]``
 
 Tuning sequences are rendered from training trials with default body shapes
 (never the held-out shape), and each is tracked against the database without
 its own trial, so nothing tuned here sees the validation protocol's held-out
 motion-and-shape combination twice. Each sweep changes one setting from the
 defaults and reports the mean joint angle error (after the two given frames)
-and seconds per frame.
+and seconds per frame. With ``--seeds`` every sequence is tracked once per tracker seed and the
+mean is over sequences and seeds (a single apf track moves by up to 2° with its seed, more than
+most choices here are worth: docs/results.md, "Machines"), with each seed's own mean beside it.
 """
 
 from __future__ import annotations
@@ -85,14 +87,16 @@ def _track_row(db, seq, settings, seed: int, frames: int | None, model: str, hol
     dt = (time.perf_counter() - t0) / n
     le = label_errors(res.states[2:], seq.truth[2:n])
     f = le.figures()
-    return {"sequence": seq.name, "frames": n, "jae": f["jae_deg"],
+    return {"sequence": seq.name, "seed": int(seed), "frames": n, "jae": f["jae_deg"],
             "jae_relabelled": f["jae_relabelled_deg"], "frames_exchanged": f["frames_exchanged"],
             "max": float(np.nanmax(le.per_frame)), "s_per_frame": dt,
             "lost": res.status.count("lost"), "reinit": res.status.count("reinit")}
 
 
 def _summary(rows: list[dict]) -> dict:
-    return {"mean_jae": float(np.mean([r["jae"] for r in rows])),
+    seeds = sorted({r.get("seed", 0) for r in rows})
+    per_seed = {str(k): float(np.mean([r["jae"] for r in rows if r.get("seed", 0) == k])) for k in seeds}
+    return {"mean_jae": float(np.mean([r["jae"] for r in rows])), "mean_jae_per_seed": per_seed,
             "mean_jae_relabelled": float(np.mean([r["jae_relabelled"] for r in rows])),
             "mean_frames_exchanged": float(np.mean([r["frames_exchanged"] for r in rows])),
             "mean_s_per_frame": float(np.mean([r["s_per_frame"] for r in rows])), "rows": rows}
@@ -120,9 +124,9 @@ def _init_worker(db_path: str, mocap, frames: int, fps: float, cases, holdout: s
                    holdout=holdout, subjects=subjects, frames=frames if frames > 0 else None)
 
 
-def _worker_row(i: int, settings, model: str) -> dict:
+def _worker_row(i: int, settings, model: str, seed: int = 0) -> dict:
     w = _WORKER
-    return _track_row(w["db"], w["seqs"][i], settings, 0, w["frames"], model, w["holdout"], w["subjects"])
+    return _track_row(w["db"], w["seqs"][i], settings, seed, w["frames"], model, w["holdout"], w["subjects"])
 
 
 SWEEPS = {
@@ -174,6 +178,10 @@ SWEEPS = {
                {"particles": 30, "refine_sweeps": 10}],
     # The arms, apf's weakest bones against the optimizer (2026-12-24): a second layer on them alone.
     "arms": [{"stages": ("trunk", "legs", "arms")}, {"stages": ("trunk", "legs", "arms", "arms")}],
+    # The compass search's first sweeps on the half-resolution region (issue 13's time ratio, 2026-12-25):
+    # the compass is about half of apf's likelihood time, its first sweeps take its largest steps.
+    "compass_coarse": [{"refine_coarse_sweeps": 0}, {"refine_coarse_sweeps": 2}, {"refine_coarse_sweeps": 3},
+                       {"refine_coarse_sweeps": 6}, {"refine_coarse_sweeps": 3, "refine_sweeps": 8}],
 }
 
 
@@ -190,14 +198,20 @@ def _setting(base, sweep: str, value):
 
 def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
                sweeps=("weights", "region_size", "particles", "cardboard_weights"), out=print,
-               holdout: str = "trial", method: str = "apf", cases=TUNING_SEQUENCES, jobs: int = 1) -> dict:
+               holdout: str = "trial", method: str = "apf", cases=TUNING_SEQUENCES, jobs: int = 1,
+               seeds=(0,)) -> dict:
     """Run the sweeps; returns every figure (and prints a line per setting).
 
     ``holdout="subject"`` tracks each tuning sequence against the database without any
     trial of its subject (the protocol users' data meet); ``"trial"`` without its trial.
     ``jobs > 1`` tracks the (setting, sequence) pairs in that many worker processes, one
     numba thread each (needs ``db_path``); seconds per frame then compare within the run only.
+    ``seeds``: the tracker seeds each (setting, sequence) is tracked with; a setting's figures are
+    means over all its tracks, ``mean_jae_per_seed`` each seed's mean.
     """
+    seeds = [int(k) for k in seeds]
+    if not seeds:
+        raise PftrackError("tuning needs at least one tracker seed")
     from ..mocap.load import find_trials
     from ..track.tracker import TrackerSettings, prior_floor_settings
 
@@ -213,7 +227,7 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
         n_seq = len(_sequences(mocap, 2, fps, cases, render=False))
         with process_pool(jobs, initializer=_init_worker,
                           initargs=(db_path, mocap, frames, fps, cases, holdout, subjects)) as ex:
-            futures = [[ex.submit(_worker_row, i, settings, model) for i in range(n_seq)]
+            futures = [[ex.submit(_worker_row, i, settings, model, k) for k in seeds for i in range(n_seq)]
                        for _, _, settings, model in plan]
             rows_of = [[f.result() for f in fs] for fs in futures]
     else:
@@ -224,13 +238,15 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
         db = (MotionDatabase.load(db_path) if db_path else
               build_database(motions_from_folders(_folders(mocap)), default_shapes(), fps=fps, jobs=2))
         seqs = _sequences(mocap, frames, fps, cases)
-        rows_of = ([_track_row(db, seq, settings, 0, n_frames, model, holdout, subjects) for seq in seqs]
-                   for _, _, settings, model in plan)
+        rows_of = ([_track_row(db, seq, settings, k, n_frames, model, holdout, subjects)
+                    for k in seeds for seq in seqs] for _, _, settings, model in plan)
     results = {sweep: [] for sweep in sweeps}
     for (sweep, value, _, _), rows in zip(plan, rows_of):
         r = _summary(rows)
         results[sweep].append({"value": value, **r})
         per = ", ".join(f"{x['sequence']} {x['jae']:.2f}" for x in r["rows"])
+        if len(seeds) > 1:
+            per = "seeds " + " / ".join(f"{v:.2f}" for v in r["mean_jae_per_seed"].values()) + "; " + per
         out(f"{sweep}={value}: mean JAE {r['mean_jae']:.2f} deg (best labelling "
             f"{r['mean_jae_relabelled']:.2f}, {100 * r['mean_frames_exchanged']:.0f} % exchanged), "
             f"{r['mean_s_per_frame']:.3f} s/frame ({per})")
@@ -250,11 +266,12 @@ def main(argv=None) -> int:
     ap.add_argument("--sequences", choices=("tuning", "extended"), default="tuning",
                     help="the four tuning sequences, or those and four more training trials")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (needs --db)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="tracker seeds of every track (default: 0)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     cases = EXTENDED_SEQUENCES if a.sequences == "extended" else TUNING_SEQUENCES
     r = run_tuning(a.mocap, a.db, a.frames, a.fps, a.sweeps, holdout=a.holdout, method=a.method, cases=cases,
-                   jobs=a.jobs)
+                   jobs=a.jobs, seeds=a.seeds)
     if a.json:
         from ..fileio import write_text_atomic
         write_text_atomic(a.json, json.dumps(r, indent=2, default=list) + "\n")

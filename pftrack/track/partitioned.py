@@ -135,9 +135,29 @@ def _improving_signs(n_dof: int, d: np.ndarray, e: np.ndarray, energy: float) ->
     return signs
 
 
+def _level_objective(objective, level: int):
+    """``objective`` scored at resolution ``level`` (0: itself; 1: ``objective(x, level=1)``)."""
+    return objective if level == 0 else (lambda z: objective(z, level=level))
+
+
+def _with_current(objective, probes: np.ndarray, x: np.ndarray, last) -> tuple[np.ndarray, float, int]:
+    """(probe energies, energy of ``x``, states scored): a sweep's probes (as
+    :func:`_probe_energies` scores them) and ``x`` in one call.
+
+    A sweep at another resolution than the last needs the current state's energy at the new
+    one: it rides with the probes instead of costing a call of its own.
+    """
+    keep = np.ones(len(probes), bool) if last is None else np.concatenate([last >= 0, last <= 0])
+    e_all = _energies(objective, np.vstack([probes[keep], x[None]]))
+    e = np.full(len(probes), np.inf)
+    e[keep] = e_all[:-1]
+    return e, float(e_all[-1]), int(np.count_nonzero(keep)) + 1
+
+
 def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
                    sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                   min_step: float = 0.05, momentum: bool = False) -> tuple[np.ndarray, float, int]:
+                   min_step: float = 0.05, momentum: bool = False,
+                   coarse_sweeps: int = 0) -> tuple[np.ndarray, float, int]:
     """Batched compass (coordinate pattern) search from ``x``.
 
     Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
@@ -148,45 +168,77 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
     only in that direction in the next (the other counts as no better): about half
     the DOF improve in each sweep, so six sweeps score a fifth fewer states (off by
     default: no more accurate, docs/tracking.md, "Compass momentum").
-    The probes and the decision are numba passes (:mod:`._compass`); the same bits
-    as :func:`compass_refine_numpy`.
+    The first ``coarse_sweeps`` sweeps score ``objective(x, level=1)`` (the likelihood on
+    the half-resolution region, about twice as fast), the current state's coarse energy
+    scored with the first sweep's probes; the first full-resolution sweep scores its start
+    with its probes, and when the coarse sweeps ended above ``energy`` (the two resolutions'
+    minima differ) the search goes on from the start instead, so it never returns a state
+    worse than its start. The probes and the decision are numba passes (:mod:`._compass`); the
+    same bits as :func:`compass_refine_numpy`.
 
     Returns
     -------
     (state, energy, evaluations)
+        ``energy`` at full resolution.
     """
     x = np.array(x, dtype=np.float64)
     step = np.array(step, dtype=np.float64)
     if x.ndim != 1 or step.shape != x.shape:
-        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step, momentum)
+        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step, momentum,
+                                    coarse_sweeps)
     n_angles = min(N_BONES, len(x))
     n_eval = 0
     last = np.zeros(len(x))
-    for _ in range(int(sweeps)):
+    x0, e0 = x.copy(), float(energy)
+    level = 0
+    for sweep in range(int(sweeps)):
         d = np.flatnonzero(step > min_step)
         if not len(d):
             break
         probes = compass_probes(x, step, d, n_angles)
-        e, n = _probe_energies(objective, probes, last[d] if momentum else None)
+        f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
+        signs = last[d] if momentum else None
+        if (sweep < coarse_sweeps) != (level == 1):
+            level = 1 - level
+            e, energy, n = _with_current(f, probes, x, signs)
+            if level == 0 and energy > e0:
+                # The coarse sweeps ended above the start at full resolution: go on from the start.
+                x, energy = x0.copy(), e0
+                probes = compass_probes(x, step, d, n_angles)
+                e, n_start = _probe_energies(f, probes, signs)
+                n += n_start
+        else:
+            e, n = _probe_energies(f, probes, signs)
         n_eval += n
         if momentum:
             last = _improving_signs(len(x), d, e, energy)
         combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles)
         if not n_better:
             continue
-        e_comb = float(_energies(objective, combined[None])[0])
+        e_comb = float(_energies(f, combined[None])[0])
         n_eval += 1
         i = int(np.argmin(e))
         if e_comb <= e[i]:
             x, energy = combined, e_comb
         else:
             x, energy = probes[i].copy(), float(e[i])
+    if level == 1:
+        x, energy, n = _finish_coarse(objective, x, x0, e0)
+        n_eval += n
     return x, float(energy), n_eval
+
+
+def _finish_coarse(objective, x, x0, e0) -> tuple[np.ndarray, float, int]:
+    """(state, full-resolution energy, states scored) when the sweeps end at half resolution:
+    ``x`` scored at full resolution, or the start when that is lower."""
+    e = float(_energies(objective, x[None])[0])
+    return (x, e, 1) if e <= e0 else (np.array(x0, dtype=np.float64), float(e0), 1)
 
 
 def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
                          sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                         min_step: float = 0.05, momentum: bool = False) -> tuple[np.ndarray, float, int]:
+                         min_step: float = 0.05, momentum: bool = False,
+                         coarse_sweeps: int = 0) -> tuple[np.ndarray, float, int]:
     """:func:`compass_refine` by NumPy alone: its reference, the same bits and returns."""
     x = np.asarray(x, float).copy()
     step = np.asarray(step, float).copy()
@@ -194,14 +246,32 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
     n_eval = 0
     eye = np.eye(n_dof)
     last = np.zeros(n_dof)
-    for _ in range(int(sweeps)):
+    x0, e0 = x.copy(), float(energy)
+    level = 0
+
+    def probes_of(x, d):
+        p = np.concatenate([x + eye[d] * step[d, None], x - eye[d] * step[d, None]])
+        p[:, :N_BONES] = wrap_deg(p[:, :N_BONES])
+        return p
+
+    for sweep in range(int(sweeps)):
         active = step > min_step
         if not active.any():
             break
         d = np.flatnonzero(active)
-        probes = np.concatenate([x + eye[d] * step[d, None], x - eye[d] * step[d, None]])
-        probes[:, :N_BONES] = wrap_deg(probes[:, :N_BONES])
-        e, n = _probe_energies(objective, probes, last[d] if momentum else None)
+        probes = probes_of(x, d)
+        f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
+        signs = last[d] if momentum else None
+        if (sweep < coarse_sweeps) != (level == 1):
+            level = 1 - level
+            e, energy, n = _with_current(f, probes, x, signs)
+            if level == 0 and energy > e0:
+                x, energy = x0.copy(), e0
+                probes = probes_of(x, d)
+                e, n_start = _probe_energies(f, probes, signs)
+                n += n_start
+        else:
+            e, n = _probe_energies(f, probes, signs)
         n_eval += n
         if momentum:
             last = _improving_signs(n_dof, d, e, energy)
@@ -217,7 +287,7 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
         move[d[better]] = sign[better] * step[d[better]]
         combined = x + move
         combined[:N_BONES] = wrap_deg(combined[:N_BONES])
-        e_comb = float(_energies(objective, combined[None])[0])
+        e_comb = float(_energies(f, combined[None])[0])
         n_eval += 1
         i = int(np.argmin(e))
         if e_comb <= e[i]:
@@ -225,6 +295,9 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
         else:
             x, energy = probes[i].copy(), float(e[i])
         step[d[~better]] *= shrink
+    if level == 1:
+        x, energy, n = _finish_coarse(objective, x, x0, e0)
+        n_eval += n
     return x, float(energy), n_eval
 
 
@@ -234,7 +307,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        min_std: np.ndarray | float = 0.05, extra: np.ndarray | None = None,
                        refine_sweeps: int = DEFAULT_REFINE_SWEEPS,
                        partitions: dict | None = None, record: list | None = None,
-                       coarse_layers: int = 0, refine_momentum: bool = False) -> APFResult:
+                       coarse_layers: int = 0, refine_momentum: bool = False,
+                       refine_coarse_sweeps: int = 0) -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -253,6 +327,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     extra : (E, 16), optional particles put into the first layer (e.g. the initial point)
     refine_sweeps : sweeps of :func:`compass_refine` on the best particle (0: none)
     refine_momentum : the compass sweeps' ``momentum``
+    refine_coarse_sweeps : the compass sweeps scored at half resolution (``coarse_sweeps``)
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
     coarse_layers : int
@@ -339,7 +414,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     if refine_sweeps > 0 and np.isfinite(best_e):
         step = np.maximum(np.sqrt(np.diag(cov)) * 0.5, floor)
         best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps,
-                                           momentum=refine_momentum)
+                                           momentum=refine_momentum, coarse_sweeps=refine_coarse_sweeps)
         n_eval += k
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
 

@@ -163,6 +163,7 @@ class TrackerSettings:
     refine_sweeps: int = DEFAULT_REFINE_SWEEPS  # apf "partitioned": compass-search sweeps on the best particle
     coarse_layers: int = DEFAULT_COARSE_LAYERS  # apf "partitioned": first layers scored on the half-resolution region
     refine_momentum: bool = False     # apf "partitioned": a DOF the last compass sweep improved probed one way only
+    refine_coarse_sweeps: int = 0     # apf "partitioned": first compass sweeps scored on the half-resolution region
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
@@ -417,7 +418,8 @@ class Tracker:
                                   ess_fraction=s.ess_fraction, shrink=s.diffusion_shrink,
                                   min_std=self._diffusion_floor, extra=x0[None],
                                   refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers,
-                                  refine_momentum=s.refine_momentum, record=record)
+                                  refine_momentum=s.refine_momentum,
+                                  refine_coarse_sweeps=s.refine_coarse_sweeps, record=record)
 
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
