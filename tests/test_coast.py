@@ -115,15 +115,25 @@ def test_incomplete_silhouettes_are_coasted_while_they_last(case):
     assert leg.mean() < 10.0
 
 
+def _longest_coast(status) -> int:
+    longest = run = 0
+    for s in status:
+        run = run + 1 if s == "coast" else 0
+        longest = max(longest, run)
+    return longest
+
+
 def test_coasting_is_limited_to_its_budgets_in_a_row(case):
+    # "In a row": the frame after a spent budget is searched (here re-initialised); a frame
+    # still incomplete after that may start a new run, never a longer one.
     _, seq, only_leg = case
     long_run = list(range(18, 26))
     res = _track(case, _erase(seq, only_leg, long_run), coast_frames=3, coast_incomplete_frames=5)
     assert [res.status[t] for t in long_run[:5]] == ["coast"] * 5
-    assert all(res.status[t] != "coast" for t in long_run[5:])
+    assert res.status[long_run[5]] != "coast" and _longest_coast(res.status) == 5
     res = _track(case, _erase(seq, only_leg, long_run), coast_frames=3, coast_incomplete_frames=0)
     assert [res.status[t] for t in long_run[:3]] == ["coast"] * 3          # never less than coast_frames
-    assert all(res.status[t] != "coast" for t in long_run[3:])
+    assert res.status[long_run[3]] != "coast" and _longest_coast(res.status) == 3
 
 
 def test_coasting_off_marks_no_frame_coast(case):

@@ -607,3 +607,13 @@ def test_seeds_bench_needs_the_runs_database(fake_protocol, capsys):
     assert len(err) == 1 and "gone.npz" in err[0] and "--db" in err[0]
     assert main([str(path), "--condition", "XX/apf"]) == 2
     assert "XX/apf" in capsys.readouterr().err
+
+
+def test_tuning_summary_by_seed_by_hand():
+    from pftrack.evaluation.tuning import _summary
+
+    rows = [{"seed": k, "jae": j, "jae_relabelled": j - 0.5, "frames_exchanged": 0.0, "s_per_frame": 0.01 * (k + 1)}
+            for k, js in ((0, (1.0, 3.0)), (2, (5.0, 9.0))) for j in js]
+    s = _summary(rows)
+    assert s["mean_jae_per_seed"] == {"0": 2.0, "2": 7.0} and s["mean_jae"] == pytest.approx(4.5)
+    assert s["mean_jae_relabelled"] == pytest.approx(4.0) and s["mean_s_per_frame"] == pytest.approx(0.02)

@@ -122,6 +122,15 @@ def _init_worker(db_path: str, mocap, frames: int, fps: float, cases, holdout: s
 
     _WORKER.update(db=MotionDatabase.load(db_path), seqs=_sequences(mocap, frames, fps, cases),
                    holdout=holdout, subjects=subjects, frames=frames if frames > 0 else None)
+    _warm_up(_WORKER["db"], _WORKER["seqs"][0])
+
+
+def _warm_up(db, seq, n: int = 5) -> None:
+    """A few untimed frames, so that loading the compiled kernels is not charged to the first setting."""
+    from ..track.tracker import Tracker, TrackerSettings
+
+    for method in ("apf", "optimizer"):
+        Tracker(db, seq.bodies["deformable"], TrackerSettings(method=method)).track(seq.masks[:n], seq.truth[:2])
 
 
 def _worker_row(i: int, settings, model: str, seed: int = 0) -> dict:
@@ -182,6 +191,12 @@ SWEEPS = {
     # the compass is about half of apf's likelihood time, its first sweeps take its largest steps.
     "compass_coarse": [{"refine_coarse_sweeps": 0}, {"refine_coarse_sweeps": 2}, {"refine_coarse_sweeps": 3},
                        {"refine_coarse_sweeps": 6}, {"refine_coarse_sweeps": 3, "refine_sweeps": 8}],
+    # The time the coarse sweeps save, spent or kept (2026-12-25): with fewer particles, toward a third of
+    # the optimizer's time.
+    "compass_budget": [{"refine_coarse_sweeps": 0}, {"refine_coarse_sweeps": 3},
+                       {"particles": 30, "refine_coarse_sweeps": 0},
+                       {"particles": 30, "refine_coarse_sweeps": 3},
+                       {"particles": 30, "refine_coarse_sweeps": 3, "refine_sweeps": 8}],
 }
 
 
@@ -238,6 +253,7 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
         db = (MotionDatabase.load(db_path) if db_path else
               build_database(motions_from_folders(_folders(mocap)), default_shapes(), fps=fps, jobs=2))
         seqs = _sequences(mocap, frames, fps, cases)
+        _warm_up(db, seqs[0])
         rows_of = ([_track_row(db, seq, settings, k, n_frames, model, holdout, subjects)
                     for k in seeds for seq in seqs] for _, _, settings, model in plan)
     results = {sweep: [] for sweep in sweeps}

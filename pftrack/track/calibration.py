@@ -27,11 +27,12 @@ COVER_2 = 0.9545
 #: (a, b) per joint angle, in bone order (torso, head, l/r thigh and shin, l/r upper arm and forearm; a
 #: bone's left and right share theirs). Chosen on the four tuning sequences, leave-subject-out, 60 frames:
 #: ``python -m pftrack.evaluation.calibration --mocap ../shared/data/cmu ../shared/data/cmu-more
-#: --db DB30.npz --frames 60`` (there: 43 % / 64 % within 1σ / 2σ before, 69 % / 95 % after; docs/tracking.md,
-#: "Posterior spread"). None reports the cloud's spread as it is.
+#: --db DB30.npz --frames 60`` (refitted 2026-12-25 for the 30-particle search with coarse compass sweeps:
+#: there 40 % / 64 % within 1σ / 2σ before, 69 % / 94 % after; docs/tracking.md, "Posterior spread").
+#: None reports the cloud's spread as it is.
 DEFAULT_SPREAD_CALIBRATION: tuple[tuple[float, float], ...] | None = (
-    (0.42, 2.25), (0.79, 0.50), (0.56, 2.50), (0.84, 1.50), (0.56, 2.50), (0.84, 1.50),
-    (4.00, 5.25), (2.38, 9.25), (4.00, 5.25), (2.38, 9.25))
+    (1.19, 0.75), (1.06, 0.75), (0.84, 2.25), (0.89, 1.50), (0.84, 2.25), (0.89, 1.50),
+    (0.25, 7.50), (0.25, 7.00), (0.25, 7.50), (0.25, 7.00))
 
 
 def coverage(err: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:

@@ -51,11 +51,14 @@ PARTITIONS: dict[str, tuple[int, ...]] = {
 }
 DEFAULT_STAGES: tuple[str, ...] = ("trunk", "legs", "arms")
 # Chosen on eight training sequences, leave-subject-out, whole trials (docs/tracking.md, "The particle
-# budget"): with the compass search at the end, more particles or layers bought no accuracy.
-PARTITIONED_PARTICLES = 50
+# budget"): with the compass search at the end, more particles or layers bought no accuracy; and
+# (2026-12-25, "Coarse compass sweeps") the compass's first sweeps at half resolution pay for two more
+# sweeps and fewer particles: as accurate over three seeds, a frame 0.87 of the time.
+PARTITIONED_PARTICLES = 30
 DEFAULT_STAGE_LAYERS = 1
-DEFAULT_REFINE_SWEEPS = 6
+DEFAULT_REFINE_SWEEPS = 8
 DEFAULT_COARSE_LAYERS = 2     # the proposal and the trunk's layer on the half-resolution region
+DEFAULT_REFINE_COARSE_SWEEPS = 3   # the compass's first sweeps on the half-resolution region
 
 
 @dataclass

@@ -71,8 +71,8 @@ from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
-from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES,
-                          PARTITIONED_PARTICLES, partitioned_search)
+from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_SWEEPS,
+                          DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, PARTITIONED_PARTICLES, partitioned_search)
 from .restarts import combine_tracks
 from .start import repair_start_pose
 
@@ -108,7 +108,10 @@ def prior_floor_settings(subject_in_database: bool) -> dict:
 #: a wider leg floor (it only pays with the larger budget), a looser AR(2) noise floor (the local
 #: dynamics are other people's too) and the mean of two restarts.
 EFFORTS = ("default", "thorough")
-THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2, "dynamics_min_std": 3.0}
+# The compass as when this was chosen (docs/gait_analysis.md, "A thorough search"): six sweeps, all at full
+# resolution.
+THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2, "dynamics_min_std": 3.0,
+                   "refine_sweeps": 6, "refine_coarse_sweeps": 0}
 THOROUGH_LEG_FLOOR = 8.0
 
 
@@ -163,7 +166,7 @@ class TrackerSettings:
     refine_sweeps: int = DEFAULT_REFINE_SWEEPS  # apf "partitioned": compass-search sweeps on the best particle
     coarse_layers: int = DEFAULT_COARSE_LAYERS  # apf "partitioned": first layers scored on the half-resolution region
     refine_momentum: bool = False     # apf "partitioned": a DOF the last compass sweep improved probed one way only
-    refine_coarse_sweeps: int = 0     # apf "partitioned": first compass sweeps scored on the half-resolution region
+    refine_coarse_sweeps: int = DEFAULT_REFINE_COARSE_SWEEPS  # apf "partitioned": first compass sweeps at half resolution
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
