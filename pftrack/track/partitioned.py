@@ -201,17 +201,10 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
         probes = compass_probes(x, step, d, n_angles)
         f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
         signs = last[d] if momentum else None
-        if (sweep < coarse_sweeps) != (level == 1):
-            level = 1 - level
-            e, energy, n = _with_current(f, probes, x, signs)
-            if level == 0 and energy > e0:
-                # The coarse sweeps ended above the start at full resolution: go on from the start.
-                x, energy = x0.copy(), e0
-                probes = compass_probes(x, step, d, n_angles)
-                e, n_start = _probe_energies(f, probes, signs)
-                n += n_start
-        else:
-            e, n = _probe_energies(f, probes, signs)
+        switch = (sweep < coarse_sweeps) != (level == 1)
+        level = 1 - level if switch else level
+        e, energy, n, x, probes = _sweep_energies(f, probes, x, energy, signs, switch, level, x0, e0,
+                                                  lambda z: compass_probes(z, step, d, n_angles))
         n_eval += n
         if momentum:
             last = _improving_signs(len(x), d, e, energy)
@@ -229,6 +222,25 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
         x, energy, n = _finish_coarse(objective, x, x0, e0)
         n_eval += n
     return x, float(energy), n_eval
+
+
+def _sweep_energies(f, probes, x, energy, signs, switch: bool, level: int, x0, e0, probes_at):
+    """(probe energies, energy, states scored, state, probes) of one compass sweep.
+
+    At a change of resolution (``switch``) the current state is scored again with the probes;
+    arriving at full resolution (``level`` 0) above the start's energy ``e0`` (the two
+    resolutions' minima differ), the sweep goes on from the start ``x0``, probed by ``probes_at``.
+    """
+    if not switch:
+        e, n = _probe_energies(f, probes, signs)
+        return e, energy, n, x, probes
+    e, energy, n = _with_current(f, probes, x, signs)
+    if level == 0 and energy > e0:
+        x, energy = x0.copy(), e0
+        probes = probes_at(x)
+        e, n_start = _probe_energies(f, probes, signs)
+        n += n_start
+    return e, energy, n, x, probes
 
 
 def _finish_coarse(objective, x, x0, e0) -> tuple[np.ndarray, float, int]:
@@ -265,16 +277,10 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
         probes = probes_of(x, d)
         f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
         signs = last[d] if momentum else None
-        if (sweep < coarse_sweeps) != (level == 1):
-            level = 1 - level
-            e, energy, n = _with_current(f, probes, x, signs)
-            if level == 0 and energy > e0:
-                x, energy = x0.copy(), e0
-                probes = probes_of(x, d)
-                e, n_start = _probe_energies(f, probes, signs)
-                n += n_start
-        else:
-            e, n = _probe_energies(f, probes, signs)
+        switch = (sweep < coarse_sweeps) != (level == 1)
+        level = 1 - level if switch else level
+        e, energy, n, x, probes = _sweep_energies(f, probes, x, energy, signs, switch, level, x0, e0,
+                                                  lambda z: probes_of(z, d))
         n_eval += n
         if momentum:
             last = _improving_signs(n_dof, d, e, energy)
