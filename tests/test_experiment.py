@@ -340,7 +340,8 @@ def fake_protocol(tmp_path, monkeypatch):
 
     subj = {"a_1": "a", "a_2": "a", "b_1": "b", "b_2": "b", "b_3": "b", "c_1": "c"}
     shapes = [s.name for s in default_shapes()[:2]]
-    _fake_db(tmp_path / "db.npz", subj, shapes)
+    # The database holds a trial the run does not use (as the 120 fps run's holds the 30 fps trials).
+    _fake_db(tmp_path / "db.npz", {**subj, "d_1": "d"}, shapes)
     truth = np.zeros((12, 16))
     truth[:, :10] = _walk_truth(12)
     seen = []

@@ -83,14 +83,25 @@ def summarise_seeds(results: dict, condition: str, seeds, errors: np.ndarray, ot
     return out
 
 
-def _init(db_path: str, worker: bool = True) -> None:
+def run_database(db, config: dict):
+    """``db`` reduced as the run reduced it: only the run's trials and body shapes.
+
+    A database built for more trials than a run uses (the 120 fps run's database holds the 30 fps
+    trials too) gives other tracks, so the seeds are tracked against what the run tracked against.
+    """
+    trials, shapes = set(config.get("trials") or db.motions), config.get("shapes")
+    return db.subset([k for k, s in enumerate(db.sequences)
+                      if s.motion in trials and (shapes is None or s.shape in set(shapes))])
+
+
+def _init(db_path: str, config: dict, worker: bool = True) -> None:
     global _DB
     from ..database import MotionDatabase
 
     if worker:   # one thread per worker process, as the experiment's workers
         import numba
         numba.set_num_threads(1)
-    _DB = MotionDatabase.load(db_path)
+    _DB = run_database(MotionDatabase.load(db_path), config)
 
 
 def _run(task: dict) -> float:
@@ -116,10 +127,10 @@ def run_seeds(results_path: str | Path, seeds=DEFAULT_SEEDS, condition: str = "L
         raise PftrackError(f"the run's database {db!r} is not there: this needs a results.json of a run "
                            "made with --db, and that file")
     if jobs > 1:
-        with process_pool(jobs, initializer=_init, initargs=(db,)) as ex:
+        with process_pool(jobs, initializer=_init, initargs=(db, results["config"])) as ex:
             errs = list(ex.map(_run, tasks, chunksize=len(seeds)))  # a worker renders each sequence once
     else:
-        _init(db, worker=False)
+        _init(db, results["config"], worker=False)
         errs = [_run(t) for t in tasks]
     errors = np.array(errs).reshape(len(results["sequences"]), len(seeds))
     others = [x["name"] for x in results["conditions"] if x["name"] != condition
