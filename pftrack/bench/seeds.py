@@ -83,17 +83,6 @@ def summarise_seeds(results: dict, condition: str, seeds, errors: np.ndarray, ot
     return out
 
 
-def run_database(db, config: dict):
-    """``db`` reduced as the run reduced it: only the run's trials and body shapes.
-
-    A database built for more trials than a run uses (the 120 fps run's database holds the 30 fps
-    trials too) gives other tracks, so the seeds are tracked against what the run tracked against.
-    """
-    trials, shapes = set(config.get("trials") or db.motions), config.get("shapes")
-    return db.subset([k for k, s in enumerate(db.sequences)
-                      if s.motion in trials and (shapes is None or s.shape in set(shapes))])
-
-
 def _init(db_path: str, config: dict, worker: bool = True) -> None:
     global _DB
     from ..database import MotionDatabase
@@ -101,7 +90,13 @@ def _init(db_path: str, config: dict, worker: bool = True) -> None:
     if worker:   # one thread per worker process, as the experiment's workers
         import numba
         numba.set_num_threads(1)
-    _DB = run_database(MotionDatabase.load(db_path), config)
+    from ..evaluation.protocol import run_database
+
+    # The run's own reduction of the database: a --db may hold more trials (the 120 fps run's holds
+    # the 30 fps trials too), which would give other tracks.
+    db = MotionDatabase.load(db_path)
+    _DB = run_database(db, config.get("trials") or db.motions, config.get("shapes") or
+                       {s.shape for s in db.sequences})
 
 
 def _run(task: dict) -> float:

@@ -295,6 +295,13 @@ def _round(a, nd: int):
         if a.ndim == 2 else [None if not np.isfinite(v) else round(float(v), nd) for v in a]
 
 
+def run_database(db, trials, shapes):
+    """``db`` reduced to a run's trials and body shapes (a ``--db`` may hold more; the seeds bench
+    reduces it the same way)."""
+    trials, shapes = set(trials), set(shapes)
+    return db.subset([k for k, s in enumerate(db.sequences) if s.motion in trials and s.shape in shapes])
+
+
 def run_task(task: dict, db=None) -> dict:
     """Track one validation sequence under every condition (``kind='main'``) or one budget."""
     from ..local.dynamics import fit_global_ar2
@@ -376,8 +383,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
         missing = sorted(set(names) - set(db.motions))
         if missing:
             raise PftrackError(f"--db {cfg.db} lacks trials {', '.join(missing[:5])}; rebuild it")
-        db = db.subset([k for k, s in enumerate(db.sequences)
-                        if s.motion in set(names) and s.shape in {x.name for x in shapes}])
+        db = run_database(db, names, [x.name for x in shapes])
         db_path, db_source = cfg.db, cfg.db
     else:
         t0 = time.perf_counter()
