@@ -315,7 +315,12 @@ def _add_experiment_commands(sub, common) -> None:
     x.add_argument("--seed", type=int, default=0, help="seed of the sequence choice and the trackers (default 0)")
     x.add_argument("--sequences", type=_positive_int, metavar="N", help="validation sequences (default 18)")
     x.add_argument("--frames", type=_positive_int, metavar="N", help="cap on each sequence's frames (default: all)")
-    x.add_argument("--shapes", type=_positive_int, metavar="N", help="first N default body shapes (default 15)")
+    x.add_argument("--shapes", type=_positive_int, metavar="N",
+                   help="first N default body shapes, in the database (default 15)")
+    x.add_argument("--validation-shapes", choices=("database", "unseen"), default="database",
+                   help="bodies of the tracked sequences: database (the database's shapes, the paper's "
+                        "protocol; default) or unseen (the three bodies outside the presets, never in the "
+                        "database nor used for tuning)")
     x.add_argument("--db", metavar="DB.npz", help="prebuilt database at --fps with those shapes (default: build it)")
     x.add_argument("--particles", type=_positive_int, metavar="P", help="apf: particles per layer")
     x.add_argument("--layers", type=_positive_int, metavar="L", help="apf: annealing layers")

@@ -341,10 +341,11 @@ def fake_protocol(tmp_path, monkeypatch):
     subj = {"a_1": "a", "a_2": "a", "b_1": "b", "b_2": "b", "b_3": "b", "c_1": "c"}
     shapes = [s.name for s in default_shapes()[:2]]
     # The database holds a trial the run does not use (as the 120 fps run's holds the 30 fps trials).
-    _fake_db(tmp_path / "db.npz", {**subj, "d_1": "d"}, shapes)
+    # It also holds an unseen body, which the run must drop (only the first N presets are the database's).
+    _fake_db(tmp_path / "db.npz", {**subj, "d_1": "d"}, shapes + ["unseen_f_broad"])
     truth = np.zeros((12, 16))
     truth[:, :10] = _walk_truth(12)
-    seen = []
+    seen, db_shapes = [], []
 
     def sequence(task):
         return RenderedSequence(name=f"{task['trial']}/{task['shape']}", motion=task["trial"], shape=task["shape"],
@@ -353,6 +354,7 @@ def fake_protocol(tmp_path, monkeypatch):
 
     def track_one(db, seq, settings, seed, model_kind, global_model=None):
         seen.append((seq.motion, list(db.motions)))
+        db_shapes.append((seq.shape, {x.shape for x in db.sequences}))
         est = truth.copy()
         est[4:, :10] = _exchanged(truth[:, :10])[4:]
         return {**label_errors(est[2:], truth[2:]).figures(), "vae_deg": 0.0, "frames_until_failure": 12,
@@ -365,16 +367,37 @@ def fake_protocol(tmp_path, monkeypatch):
     monkeypatch.setattr(protocol, "_sequence", sequence)
     monkeypatch.setattr(protocol, "_track_one", track_one)
 
-    def run(holdout, out="exp", conditions=None):
+    def run(holdout, out="exp", conditions=None, **kw):
         seen.clear()
+        db_shapes.clear()
         cfg = protocol.ExperimentConfig(mocap=[str(tmp_path / "m1"), str(tmp_path / "m2")], n_sequences=5,
                                         n_shapes=2, db=str(tmp_path / "db.npz"), apf_budgets=[[8, 1]],
                                         optimizer_budgets=[8], speed_sequences=1, holdout=holdout,
-                                        exclude_tuning=False, conditions=conditions)
+                                        exclude_tuning=False, conditions=conditions, **kw)
         protocol.run_experiment(cfg, tmp_path / out, log=lambda m: None)
         return json.loads((tmp_path / out / "results.json").read_text()), list(seen)
 
-    return SimpleNamespace(run=run, subjects=subj, dir=tmp_path)
+    return SimpleNamespace(run=run, subjects=subj, dir=tmp_path, db_shapes=db_shapes, shapes=shapes)
+
+
+def test_unseen_validation_shapes_are_never_in_the_database(fake_protocol):
+    from pftrack.evaluation.report import render_markdown
+    from pftrack.render.shapes import unseen_shapes
+
+    unseen = {s.name for s in unseen_shapes()}
+    r, seen = fake_protocol.run("subject", out="exp_unseen", validation_shapes="unseen")
+    tracked = {s["shape"] for s in r["sequences"]}
+    assert tracked <= unseen and len(tracked) > 1
+    assert fake_protocol.db_shapes and all(
+        shape in unseen and in_db == set(fake_protocol.shapes) for shape, in_db in fake_protocol.db_shapes)
+    assert r["config"]["shapes"] == fake_protocol.shapes and set(r["config"]["tracked_shapes"]) == unseen
+    assert "bodies outside the database" in render_markdown(r)
+    # The default tracks the database's own shapes, from which the unseen one was dropped too.
+    r, _ = fake_protocol.run("subject", out="exp_seen")
+    assert {s["shape"] for s in r["sequences"]} <= set(fake_protocol.shapes)
+    assert all(in_db == set(fake_protocol.shapes) for _, in_db in fake_protocol.db_shapes)
+    with pytest.raises(PftrackError, match="validation shapes"):
+        fake_protocol.run("subject", out="exp_bad", validation_shapes="others")
 
 
 def test_subject_holdout_never_puts_the_subjects_trials_in_the_database(fake_protocol):

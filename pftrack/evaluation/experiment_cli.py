@@ -13,7 +13,8 @@ def config_from_args(args):
     over = {"fps": float(args.fps), "jobs": args.jobs, "seed": args.seed, "n_sequences": args.sequences,
             "frames": args.frames, "n_shapes": args.shapes, "db": args.db, "particles": args.particles,
             "layers": args.layers, "max_evals": args.max_evals, "speed_sequences": args.speed_sequences,
-            "holdout": args.holdout, "conditions": getattr(args, "conditions", None)}
+            "holdout": args.holdout, "conditions": getattr(args, "conditions", None),
+            "validation_shapes": getattr(args, "validation_shapes", None)}
     for folder in args.mocap:
         if not Path(folder).is_dir():
             raise PftrackError(f"mocap folder not found: {folder}")

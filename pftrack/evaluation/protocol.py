@@ -58,6 +58,7 @@ DYNAMICS = (("LD", "local"), ("GD", "global"))
 MODELS = (("DM", "deformable"), ("CM", "cardboard"))
 METHODS = ("apf", "optimizer")
 HOLDOUTS = ("subject", "trial")
+VALIDATION_SHAPES = ("database", "unseen")
 
 
 def condition_name(dyn: str, model: str, method: str) -> str:
@@ -98,6 +99,10 @@ class ExperimentConfig:
     height_px: float = 200.0
     holdout: str = "subject"           # "subject": no trial of the sequence's subject; "trial": its trial only
     conditions: list | None = None     # names of the conditions to run (None: all 8)
+    # "database": validation sequences rendered with the database's shapes (the paper's protocol);
+    # "unseen": with the bodies outside the presets (render.shapes.unseen_shapes), so neither the
+    # walker nor the body is in the database
+    validation_shapes: str = "database"
 
     def __post_init__(self):
         self.mocap = mocap_folders(self.mocap)
@@ -107,6 +112,9 @@ class ExperimentConfig:
             raise PftrackError(f"unknown condition(s) {', '.join(unknown)}; choose from {', '.join(names)}")
         if self.holdout not in HOLDOUTS:
             raise PftrackError(f"holdout {self.holdout!r}: use one of {', '.join(HOLDOUTS)}")
+        if self.validation_shapes not in VALIDATION_SHAPES:
+            raise PftrackError(f"validation shapes {self.validation_shapes!r}: use one of "
+                               f"{', '.join(VALIDATION_SHAPES)}")
 
     @classmethod
     def quick_config(cls, mocap, **over) -> "ExperimentConfig":
@@ -346,7 +354,7 @@ def _search_budget(base, budget: dict) -> dict:
 def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dict:
     """Run the protocol; write ``results.json`` into ``out_dir`` and return its content."""
     from ..database import MotionDatabase, build_database
-    from ..render.shapes import default_shapes
+    from ..render.shapes import default_shapes, unseen_shapes
     from ..sources import motions_from_folders
     from ..track.tracker import TrackerSettings, prior_floor_settings
     from . import stats
@@ -358,6 +366,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
     if cfg.jobs < 1:
         raise PftrackError("--jobs must be at least 1")
     shapes = default_shapes()[:cfg.n_shapes]
+    tracked = [s.name for s in (shapes if cfg.validation_shapes == "database" else unseen_shapes())]
     trials = eligible_trials(cfg.mocap, cfg.fps)
     names = [t.trial for t in trials]
     subject_of = {t.trial: str(getattr(t, "subject", "") or "") for t in trials}
@@ -367,13 +376,12 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
         if unknown:
             raise PftrackError(f"trials {', '.join(unknown[:5])} have no subject (trials.csv column "
                                "`subject`): give one or use --holdout trial")
-        chosen = choose_sequences_by_subject(subject_of, [s.name for s in shapes], cfg.n_sequences,
-                                             cfg.seed, excluded)
+        chosen = choose_sequences_by_subject(subject_of, tracked, cfg.n_sequences, cfg.seed, excluded)
     else:
-        chosen = choose_sequences(names, [s.name for s in shapes], cfg.n_sequences, cfg.seed, excluded)
+        chosen = choose_sequences(names, tracked, cfg.n_sequences, cfg.seed, excluded)
     log(f"experiment at {cfg.fps:g} fps: {len(names)} trials of {len(set(subject_of.values()))} subject(s) "
-        f"x {len(shapes)} shapes, {len(chosen)} validation sequences (seed {cfg.seed}), "
-        f"{cfg.holdout} held out")
+        f"x {len(tracked)} {cfg.validation_shapes} shapes, {len(chosen)} validation sequences "
+        f"(seed {cfg.seed}), {cfg.holdout} held out")
 
     tmpdir = None
     if cfg.db:
@@ -442,7 +450,7 @@ def run_experiment(cfg: ExperimentConfig, out_dir: str | Path, log=print) -> dic
 
     seqs = sorted((d for d in done if d["kind"] == "main"), key=lambda d: d["index"])
     budgets = [d for d in done if d["kind"] == "budget"]
-    config = asdict(cfg) | {"shapes": [s.name for s in shapes], "trials": names,
+    config = asdict(cfg) | {"shapes": [s.name for s in shapes], "tracked_shapes": tracked, "trials": names,
                             "trial_subjects": subject_of,
                             "excluded_tuning_trials": excluded, "db_source": db_source,
                             "db_rows": len(db), "db_sequences": len(db.sequences),

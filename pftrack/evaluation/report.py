@@ -102,6 +102,13 @@ def speed_table(results: dict) -> str:
     return "\n".join(rows) + "\n"
 
 
+def _tracked_shapes(c: dict) -> str:
+    if c.get("validation_shapes", "database") == "database":   # results.json before the option
+        return f"{len(c['shapes'])} shapes (the database's)"
+    return (f"the {len(c['tracked_shapes'])} bodies outside the database ({', '.join(c['tracked_shapes'])}; "
+            f"the database holds {len(c['shapes'])} others)")
+
+
 def render_markdown(results: dict) -> str:
     c = results["config"]
     ts = c["tracker_settings"]
@@ -118,7 +125,7 @@ def render_markdown(results: dict) -> str:
              f"Generated from `results.json` ({results['created']}), total {_f(results.get('seconds_total') or float('nan'), 0)} s.",
              "",
              f"- {len(results['sequences'])} validation sequences (seeded choice, seed {c['seed']}) from "
-             f"{len(c['trials'])} trials{of_subjects} × {len(c['shapes'])} shapes in {folders}; trials never "
+             f"{len(c['trials'])} trials{of_subjects} × {_tracked_shapes(c)} in {folders}; trials never "
              f"validated (used for tuning): {', '.join(c['excluded_tuning_trials']) or 'none'}.",
              f"- Each sequence tracked against the database {held} ({c['db_rows']} rows, "
              f"{c['db_sequences']} sequences before removal), from its true first two frames; "
