@@ -641,3 +641,23 @@ def test_tuning_summary_by_seed_by_hand():
     s = _summary(rows)
     assert s["mean_jae_per_seed"] == {"0": 2.0, "2": 7.0} and s["mean_jae"] == pytest.approx(4.5)
     assert s["mean_jae_relabelled"] == pytest.approx(4.0) and s["mean_s_per_frame"] == pytest.approx(0.02)
+
+
+def test_tuning_databases_hold_out_the_trial_the_subject_and_the_body(tmp_path):
+    from types import SimpleNamespace
+
+    from pftrack.evaluation.tuning import held_out_database
+
+    subj = {"a_1": "a", "a_2": "a", "b_1": "b"}
+    db = _fake_db(tmp_path / "db.npz", subj, ["s1", "s2", "s3"])
+    seq = SimpleNamespace(motion="a_1", subject="a", shape="s2")
+    pairs = lambda d: {(s.motion, s.shape) for s in d.sequences}   # noqa: E731
+    every = {(m, s) for m in subj for s in ("s1", "s2", "s3")}
+    assert pairs(held_out_database(db, seq, "trial", subj)) == {p for p in every if p[0] != "a_1"}
+    assert pairs(held_out_database(db, seq, "subject", subj)) == {p for p in every if p[0] == "b_1"}
+    assert pairs(held_out_database(db, seq, "trial+shape", subj)) == {
+        p for p in every if p[0] != "a_1" and p[1] != "s2"}
+    d = held_out_database(db, seq, "subject+shape", subj)
+    assert pairs(d) == {("b_1", "s1"), ("b_1", "s3")} and len(d) == 2 * 12
+    with pytest.raises(PftrackError, match="holdout"):
+        held_out_database(db, seq, "shape", subj)

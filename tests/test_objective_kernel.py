@@ -143,8 +143,10 @@ def test_compass_kernels_are_the_numpy_arithmetic(seed):
         move[d[better]] = np.where(e_plus <= e_minus, 1.0, -1.0)[better] * s_ref[d[better]]
         comb = x + move
         comb[:na] = wrap_deg(comb[:na])
+        success = float(rng.choice([1.0, 0.7]))
         s_ref[d[~better]] *= 0.5
-        got, n_better = compass_move(x, s_got, d, e, energy, 0.5, na)
+        s_ref[d[better]] *= success
+        got, n_better = compass_move(x, s_got, d, e, energy, 0.5, na, success)
         assert n_better == int(better.sum()) and _same(s_got, s_ref)
         if n_better:
             assert _same(got, comb)
@@ -171,11 +173,12 @@ def test_compass_refine_is_its_numpy_reference(seed):
         e0 = float(obj(x[None])[0])
         step = rng.gamma(2.0, 1.0, 16)
         sweeps = int(rng.integers(1, 9))
-        for momentum in (True, False):
+        for momentum, success in ((True, 1.0), (False, 1.0), (False, 0.7)):
             for coarse in (0, 2, sweeps):
-                got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum, coarse_sweeps=coarse)
+                got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum, coarse_sweeps=coarse,
+                                     success_shrink=success)
                 want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps, momentum=momentum,
-                                            coarse_sweeps=coarse)
+                                            coarse_sweeps=coarse, success_shrink=success)
                 assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
 
 

@@ -1,7 +1,7 @@
 """Choosing the tracker's defaults on training data: objective weights, region size, particle budget.
 
 ``python -m pftrack.evaluation.tuning --mocap ../shared/data/cmu [../shared/data/cmu-more]
-[--holdout trial|subject] [--method apf|optimizer] [--frames N] [--sweeps ...]
+[--holdout trial|subject|trial+shape|subject+shape] [--method apf|optimizer] [--frames N] [--sweeps ...]
 [--sequences tuning|extended] [--seeds 0 1 2] [--jobs N --db DB.npz] [--json OUT]``
 
 Tuning sequences are rendered from training trials with default body shapes
@@ -67,11 +67,26 @@ def _folders(mocap) -> list[str]:
     return [mocap] if isinstance(mocap, str) else list(mocap)
 
 
+#: ``--holdout`` values: what each tuning sequence's database lacks. ``+shape``: also the sequence's
+#: body shape (every trial rendered with it), as for a user whose body the database does not hold,
+#: without spending the bodies kept for validation (``render.shapes.unseen_shapes``) on tuning.
+HOLDOUTS = ("trial", "subject", "trial+shape", "subject+shape")
+
+
 def held_out_database(db, seq, holdout: str = "trial", subjects: dict | None = None):
-    """The database without the sequence's trial (``trial``) or every trial of its subject (``subject``)."""
-    if holdout == "trial":
-        return db.without_motion(seq.motion)
-    return db.without_motions(m for m in db.motions if (subjects or {}).get(m, m.split("_")[0]) == seq.subject)
+    """The database without the sequence's trial (``trial``) or every trial of its subject
+    (``subject``); with ``+shape``, also without every sequence of the sequence's body shape."""
+    if holdout not in HOLDOUTS:
+        raise PftrackError(f"holdout {holdout!r}: use one of {', '.join(HOLDOUTS)}")
+    whom, _, shape = holdout.partition("+")
+    if whom == "trial":
+        out = db.without_motion(seq.motion)
+    else:
+        out = db.without_motions(m for m in db.motions
+                                 if (subjects or {}).get(m, m.split("_")[0]) == seq.subject)
+    if shape:
+        out = out.subset([k for k, s in enumerate(out.sequences) if s.shape != seq.shape])
+    return out
 
 
 def _track_row(db, seq, settings, seed: int, frames: int | None, model: str, holdout: str,
@@ -197,6 +212,11 @@ SWEEPS = {
                        {"particles": 30, "refine_coarse_sweeps": 0},
                        {"particles": 30, "refine_coarse_sweeps": 3},
                        {"particles": 30, "refine_coarse_sweeps": 3, "refine_sweeps": 8}],
+    # The compass's last steps (2026-12-25, bodies outside the database): Powell from apf's estimate
+    # still lowers its energy by 12-15 % on every frame, moving each angle 0.2-0.6 deg; an improving
+    # DOF keeps its step, so the last sweeps probe as coarsely as the first.
+    "compass_steps": [{}, {"refine_success_shrink": 0.7}, {"refine_success_shrink": 0.5},
+                      {"refine_step": 0.35, "refine_success_shrink": 0.7}, {"method": "optimizer"}],
 }
 
 
@@ -231,7 +251,7 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
     from ..track.tracker import TrackerSettings, prior_floor_settings
 
     subjects = {t.trial: t.subject for folder in _folders(mocap) for t in find_trials(folder)}
-    base = TrackerSettings(method=method, **prior_floor_settings(holdout == "trial"))
+    base = TrackerSettings(method=method, **prior_floor_settings(holdout.startswith("trial")))
     plan = [(sweep, value, *_setting(base, sweep, value)) for sweep in sweeps for value in SWEEPS[sweep]]
     n_frames = frames if frames > 0 else None
     if jobs > 1:
@@ -272,8 +292,9 @@ def run_tuning(mocap, db_path: str | None, frames: int = 60, fps: float = 30.0,
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pftrack.evaluation.tuning", description=__doc__.splitlines()[0])
     ap.add_argument("--mocap", required=True, nargs="+", help="mocap folder(s)")
-    ap.add_argument("--holdout", choices=("trial", "subject"), default="trial",
-                    help="database without the sequence's trial or without its whole subject")
+    ap.add_argument("--holdout", choices=HOLDOUTS, default="trial",
+                    help="database without the sequence's trial or without its whole subject; "
+                         "+shape: also without the sequence's body shape")
     ap.add_argument("--method", choices=("apf", "optimizer"), default="apf")
     ap.add_argument("--db", help="a database at the tuning fps built from --mocap (default: build it)")
     ap.add_argument("--frames", type=int, default=60, help="frames per sequence (0: the whole trial)")

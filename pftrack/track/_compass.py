@@ -41,9 +41,10 @@ def _probes_kernel(x, step, d, n_angles, probes):
 
 
 @numba.njit(cache=True)
-def _move_kernel(x, step, d, e, energy, shrink, n_angles, combined):
+def _move_kernel(x, step, d, e, energy, shrink, success_shrink, n_angles, combined):
     # The sweep's decision: combined = x + the best sign's step on every improved DOF (wrapped),
-    # the steps of the other DOF of d shrunk. Returns the number of improved DOF.
+    # the steps of the other DOF of d shrunk by shrink, the improved ones' by success_shrink
+    # (after the move took them). Returns the number of improved DOF.
     k = d.shape[0]
     n = x.shape[0]
     for c in range(n):
@@ -61,6 +62,8 @@ def _move_kernel(x, step, d, e, energy, shrink, n_angles, combined):
         lo = ep if (ep <= em or ep != ep) else em
         if not energy - lo > 0:
             step[d[j]] *= shrink
+        else:
+            step[d[j]] *= success_shrink
     for c in range(n):
         combined[c] = x[c] + combined[c]
     for c in range(n_angles):
@@ -84,13 +87,15 @@ def compass_probes(x: np.ndarray, step: np.ndarray, d: np.ndarray, n_angles: int
 
 
 def compass_move(x: np.ndarray, step: np.ndarray, d: np.ndarray, e: np.ndarray, energy: float,
-                 shrink: float, n_angles: int) -> tuple[np.ndarray, int]:
+                 shrink: float, n_angles: int, success_shrink: float = 1.0) -> tuple[np.ndarray, int]:
     """One sweep's decision from the probes' energies ``e`` (2k,): (combined state, improved DOF).
 
     ``step`` is updated in place: the DOF of ``d`` whose best probe did not lower ``energy``
-    are multiplied by ``shrink``. The combined state moves every improved DOF by its better
-    probe's step (the ``+`` one on a tie), its first ``n_angles`` coordinates wrapped.
+    are multiplied by ``shrink``, the others by ``success_shrink``. The combined state moves
+    every improved DOF by its better probe's step (before that update; the ``+`` one on a tie),
+    its first ``n_angles`` coordinates wrapped.
     """
     combined = np.empty(len(x))
-    n_better = _move_kernel(x, step, d, e, float(energy), float(shrink), int(n_angles), combined)
+    n_better = _move_kernel(x, step, d, e, float(energy), float(shrink), float(success_shrink),
+                            int(n_angles), combined)
     return combined, int(n_better)

@@ -59,6 +59,8 @@ DEFAULT_STAGE_LAYERS = 1
 DEFAULT_REFINE_SWEEPS = 8
 DEFAULT_COARSE_LAYERS = 2     # the proposal and the trunk's layer on the half-resolution region
 DEFAULT_REFINE_COARSE_SWEEPS = 3   # the compass's first sweeps on the half-resolution region
+DEFAULT_REFINE_STEP = 0.5          # the compass's first steps: half the proposal's std
+DEFAULT_REFINE_SUCCESS_SHRINK = 1.0   # an improving DOF keeps its step (the classic compass)
 
 
 @dataclass
@@ -160,13 +162,16 @@ def _with_current(objective, probes: np.ndarray, x: np.ndarray, last) -> tuple[n
 def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
                    sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
                    min_step: float = 0.05, momentum: bool = False,
-                   coarse_sweeps: int = 0) -> tuple[np.ndarray, float, int]:
+                   coarse_sweeps: int = 0, success_shrink: float = 1.0) -> tuple[np.ndarray, float, int]:
     """Batched compass (coordinate pattern) search from ``x``.
 
     Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
     (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
     probe lowered the energy, keeps the combined move if it is better still (else the
-    single best probe), and halves the steps of the DOF that did not improve.
+    single best probe), and multiplies the steps of the DOF that did not improve by
+    ``shrink`` (halves them), those of the DOF that did by ``success_shrink`` (1: the
+    classic compass; below 1 every step contracts, so that the last sweeps probe at a
+    finer scale than the first even where each sweep improves).
     With ``momentum``, a DOF that one direction improved in the last sweep is probed
     only in that direction in the next (the other counts as no better): about half
     the DOF improve in each sweep, so six sweeps score a fifth fewer states (off by
@@ -188,7 +193,7 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
     step = np.array(step, dtype=np.float64)
     if x.ndim != 1 or step.shape != x.shape:
         return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step, momentum,
-                                    coarse_sweeps)
+                                    coarse_sweeps, success_shrink)
     n_angles = min(N_BONES, len(x))
     n_eval = 0
     last = np.zeros(len(x))
@@ -208,7 +213,7 @@ def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
         n_eval += n
         if momentum:
             last = _improving_signs(len(x), d, e, energy)
-        combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles)
+        combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles, success_shrink)
         if not n_better:
             continue
         e_comb = float(_energies(f, combined[None])[0])
@@ -253,7 +258,7 @@ def _finish_coarse(objective, x, x0, e0) -> tuple[np.ndarray, float, int]:
 def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
                          sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
                          min_step: float = 0.05, momentum: bool = False,
-                         coarse_sweeps: int = 0) -> tuple[np.ndarray, float, int]:
+                         coarse_sweeps: int = 0, success_shrink: float = 1.0) -> tuple[np.ndarray, float, int]:
     """:func:`compass_refine` by NumPy alone: its reference, the same bits and returns."""
     x = np.asarray(x, float).copy()
     step = np.asarray(step, float).copy()
@@ -304,6 +309,7 @@ def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarr
         else:
             x, energy = probes[i].copy(), float(e[i])
         step[d[~better]] *= shrink
+        step[d[better]] *= success_shrink
     if level == 1:
         x, energy, n = _finish_coarse(objective, x, x0, e0)
         n_eval += n
@@ -317,7 +323,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        refine_sweeps: int = DEFAULT_REFINE_SWEEPS,
                        partitions: dict | None = None, record: list | None = None,
                        coarse_layers: int = 0, refine_momentum: bool = False,
-                       refine_coarse_sweeps: int = 0) -> APFResult:
+                       refine_coarse_sweeps: int = 0, refine_step: float = DEFAULT_REFINE_STEP,
+                       refine_success_shrink: float = DEFAULT_REFINE_SUCCESS_SHRINK) -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -337,6 +344,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     refine_sweeps : sweeps of :func:`compass_refine` on the best particle (0: none)
     refine_momentum : the compass sweeps' ``momentum``
     refine_coarse_sweeps : the compass sweeps scored at half resolution (``coarse_sweeps``)
+    refine_step : the compass's first steps, a fraction of the proposal's standard deviations
+    refine_success_shrink : the compass's ``success_shrink``
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
     coarse_layers : int
@@ -421,9 +430,10 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     if not np.isfinite(e).any():
         degenerate = True
     if refine_sweeps > 0 and np.isfinite(best_e):
-        step = np.maximum(np.sqrt(np.diag(cov)) * 0.5, floor)
+        step = np.maximum(np.sqrt(np.diag(cov)) * refine_step, floor)
         best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps,
-                                           momentum=refine_momentum, coarse_sweeps=refine_coarse_sweeps)
+                                           momentum=refine_momentum, coarse_sweeps=refine_coarse_sweeps,
+                                           success_shrink=refine_success_shrink)
         n_eval += k
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
 

@@ -71,8 +71,8 @@ from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
-from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_SWEEPS,
-                          DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, PARTITIONED_PARTICLES, partitioned_search)
+from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_STEP,
+                          DEFAULT_REFINE_SUCCESS_SHRINK, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, PARTITIONED_PARTICLES, partitioned_search)
 from .restarts import combine_tracks
 from .start import repair_start_pose
 
@@ -167,6 +167,9 @@ class TrackerSettings:
     coarse_layers: int = DEFAULT_COARSE_LAYERS  # apf "partitioned": first layers scored on the half-resolution region
     refine_momentum: bool = False     # apf "partitioned": a DOF the last compass sweep improved probed one way only
     refine_coarse_sweeps: int = DEFAULT_REFINE_COARSE_SWEEPS  # apf "partitioned": first compass sweeps at half resolution
+    refine_step: float = DEFAULT_REFINE_STEP   # apf "partitioned": first compass steps / the proposal's std
+    # apf "partitioned": factor on the compass step of a DOF its sweep improved (1: kept; the others' halve)
+    refine_success_shrink: float = DEFAULT_REFINE_SUCCESS_SHRINK
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
@@ -225,6 +228,9 @@ class TrackerSettings:
         if not all(np.isfinite(f) and f > 0.0 for f in floors):
             raise PftrackError(f"the static prior's floors must be positive degrees, got prior_min_std "
                                f"{self.prior_min_std} and prior_min_std_arms {self.prior_min_std_arms}")
+        if not (self.refine_step > 0.0 and 0.0 < self.refine_success_shrink <= 1.0):
+            raise PftrackError(f"the compass needs refine_step > 0 and 0 < refine_success_shrink <= 1, got "
+                               f"{self.refine_step} and {self.refine_success_shrink}")
         if min(self.coast_frames, self.coast_incomplete_frames) < 0 or self.coast_gain < 1.0:
             raise PftrackError(f"coasting needs coast_frames >= 0, coast_incomplete_frames >= 0 and "
                                f"coast_gain >= 1, got {self.coast_frames}, {self.coast_incomplete_frames} "
@@ -422,7 +428,8 @@ class Tracker:
                                   min_std=self._diffusion_floor, extra=x0[None],
                                   refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers,
                                   refine_momentum=s.refine_momentum,
-                                  refine_coarse_sweeps=s.refine_coarse_sweeps, record=record)
+                                  refine_coarse_sweeps=s.refine_coarse_sweeps, refine_step=s.refine_step,
+                                  refine_success_shrink=s.refine_success_shrink, record=record)
 
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
