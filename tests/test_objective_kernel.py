@@ -13,7 +13,7 @@ from pftrack.local.prior import GaussianPrior, fit_static_prior
 from pftrack.track._compass import compass_move, compass_probes
 from pftrack.track._objective import _huber_inplace, objective_energies
 from pftrack.track.objective import Objective, _quadratic_limit, huber_energy
-from pftrack.track.partitioned import compass_refine, compass_refine_numpy
+from pftrack.track.compass import compass_refine, compass_refine_numpy
 
 SPECIALS = np.array([180.0, -180.0, 540.0, -540.0, 360.0, -360.0, 0.0, -0.0, 1e-20, -1e-20,
                      np.nextafter(-180.0, 0.0), np.nextafter(180.0, 0.0), 1e300, -1e300,
@@ -176,9 +176,9 @@ def test_compass_refine_is_its_numpy_reference(seed):
         for momentum, success in ((True, 1.0), (False, 1.0), (False, 0.7)):
             for coarse in (0, 2, sweeps):
                 got = compass_refine(obj, x, e0, step, sweeps=sweeps, momentum=momentum, coarse_sweeps=coarse,
-                                     success_shrink=success)
+                                     success_factor=success)
                 want = compass_refine_numpy(obj, x, e0, step, sweeps=sweeps, momentum=momentum,
-                                            coarse_sweeps=coarse, success_shrink=success)
+                                            coarse_sweeps=coarse, success_factor=success)
                 assert _same(got[0], want[0]) and got[1] == want[1] and got[2] == want[2]
 
 

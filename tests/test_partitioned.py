@@ -9,8 +9,9 @@ import pytest
 
 from pftrack.errors import PftrackError
 from pftrack.pose import N_DOF
-from pftrack.track.partitioned import (PARTITIONS, compass_refine, particle_diffusion,
-                                       partitioned_search)
+from pftrack.track.compass import compass_refine_many
+from pftrack.track.partitioned import (PARTITIONS, _two_start_compass, anchored_start, compass_refine,
+                                       particle_diffusion, partitioned_search)
 
 
 def quadratic(target, scale):
@@ -269,3 +270,105 @@ def test_objective_with_a_single_resolution_likelihood_scores_coarse_calls_at_fu
                     None, np.zeros(10), np.zeros(10))
     x = np.zeros((4, N_DOF))
     np.testing.assert_array_equal(obj(x, level=1), obj(x))
+
+
+def test_compass_steps_out_lets_a_second_call_go_on_where_the_first_stopped():
+    """Three sweeps then five from the first's state and steps: the same bits as eight in one call
+    (without coarse sweeps or momentum the state and the steps are all a sweep depends on)."""
+    f = quadratic(TARGET, SCALE)
+    x0 = TARGET + np.r_[np.linspace(-7, 9, 14), -2.2, 1.7]
+    e0 = float(f(x0)[0])
+    step = np.full(N_DOF, 2.5)
+    whole = compass_refine(f, x0, e0, step, sweeps=8)
+    st = np.empty(N_DOF)
+    x1, e1, n1 = compass_refine(f, x0, e0, step, sweeps=3, steps_out=st)
+    assert (st <= step).all() and (st < step).any()
+    x2, e2, n2 = compass_refine(f, x1, e1, st, sweeps=5)
+    np.testing.assert_array_equal(x2, whole[0])
+    assert e2 == whole[1] and n1 + n2 == whole[2]
+
+
+def test_compass_success_factor_contracts_or_expands_the_improving_steps():
+    """On a slope the compass never fails: with factor 1 each sweep moves one step, with 2 the
+    moves double (1 + 2 + 4 ...), with 0.5 they halve."""
+    def slope(states):
+        return -np.atleast_2d(states)[:, 0]
+
+    x0 = np.zeros(N_DOF)
+    for factor, travel in ((1.0, 4.0), (2.0, 15.0), (0.5, 1.875)):
+        x, e, _ = compass_refine(slope, x0, 0.0, np.r_[1.0, np.zeros(N_DOF - 1)], sweeps=4,
+                                 success_factor=factor)
+        assert x[0] == pytest.approx(travel) and e == pytest.approx(-travel)
+
+
+def test_anchored_start_keeps_a_part_at_the_anchor_only_when_the_energy_is_lower():
+    f = quadratic(TARGET, SCALE)
+    groups = [PARTITIONS[s] for s in ("trunk", "legs", "arms")]
+    x = TARGET.copy()
+    arms = list(PARTITIONS["arms"])
+    x[arms] += 6.0                           # the arms off; an anchor right about them only
+    anchor = x.copy()
+    anchor[arms] = TARGET[arms]
+    anchor[list(PARTITIONS["legs"])] += 9.0
+    got, e, n = anchored_start(f, x, float(f(x)[0]), [anchor], groups)
+    assert n == 3
+    want = x.copy()
+    want[arms] = TARGET[arms]
+    np.testing.assert_array_equal(got, want)
+    assert e == pytest.approx(float(f(want)[0]))
+    # Nothing lower: the state comes back unchanged.
+    got, e2, _ = anchored_start(f, TARGET, 0.0, [anchor], groups)
+    np.testing.assert_array_equal(got, TARGET)
+    assert e2 == 0.0
+
+
+def test_two_start_compass_goes_on_from_the_lower_start():
+    """Two basins: the best particle sits in a shallow one, the proposal's mean in the deep one.
+    The compass from the particle alone stays shallow; from both starts it reaches the deep floor."""
+    deep, shallow = TARGET, TARGET + 15.0
+    fine_deep, fine_shallow = quadratic(deep, SCALE * 3), quadratic(shallow, SCALE * 3)
+
+    def f(states, level=0):          # the same energy at both resolutions
+        return np.minimum(fine_deep(states), fine_shallow(states) + 2.0)
+
+    best = shallow + 0.7
+    mean = deep + 2.0
+    step = np.full(N_DOF, 1.0)
+    alone, e_alone, _ = compass_refine(f, best, float(f(best)[0]), step, sweeps=8, coarse_sweeps=3)
+    x, e, n = _two_start_compass(f, best, float(f(best)[0]), mean, step, 8, 3, False, 1.0)
+    assert e < e_alone and np.abs(x - deep).max() < np.abs(alone - deep).max()
+    assert e <= min(float(f(best)[0]), float(f(mean)[0])) and n > 0
+
+
+def test_unknown_compass_start_raises():
+    f = quadratic(TARGET, SCALE)
+    with pytest.raises(PftrackError, match="compass start"):
+        partitioned_search(f, TARGET, np.eye(N_DOF), np.random.default_rng(0), n_particles=4,
+                           refine_start="middle")
+
+
+def test_compass_from_several_starts_in_lockstep_is_each_start_alone_in_fewer_calls():
+    """Each start's result, steps and evaluations are those of compass_refine from it alone (the
+    energies do not depend on the batch), with one call per round and resolution for all of them."""
+    calls = []
+    f = _two_resolutions(TARGET, TARGET + 0.4, calls)
+    rng = np.random.default_rng(5)
+    starts = [TARGET + rng.normal(0, s, N_DOF) for s in (1.0, 4.0, 9.0)]
+    energies = [float(f(x)[0]) for x in starts]
+    step = np.full(N_DOF, 2.0)
+    for coarse, sweeps in ((0, 6), (3, 3), (3, 8)):
+        alone, n_alone = [], 0
+        for x, e in zip(starts, energies):
+            calls.clear()
+            st = np.empty(N_DOF)
+            alone.append((*compass_refine(f, x, e, step, sweeps=sweeps, coarse_sweeps=coarse, steps_out=st), st))
+            n_alone += len(calls)
+        calls.clear()
+        steps = [np.empty(N_DOF) for _ in starts]
+        many, n_calls = compass_refine_many(f, starts, energies, step, sweeps=sweeps, coarse_sweeps=coarse,
+                                            steps_out=steps)
+        assert n_calls == len(calls) and n_calls < n_alone / 2
+        for (x, e, n), (xa, ea, na, sa), st in zip(many, alone, steps):
+            np.testing.assert_array_equal(x, xa)
+            np.testing.assert_array_equal(st, sa)
+            assert e == ea and n == na

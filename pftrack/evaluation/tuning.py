@@ -215,8 +215,30 @@ SWEEPS = {
     # The compass's last steps (2026-12-25, bodies outside the database): Powell from apf's estimate
     # still lowers its energy by 12-15 % on every frame, moving each angle 0.2-0.6 deg; an improving
     # DOF keeps its step, so the last sweeps probe as coarsely as the first.
-    "compass_steps": [{}, {"refine_success_shrink": 0.7}, {"refine_success_shrink": 0.5},
-                      {"refine_step": 0.35, "refine_success_shrink": 0.7}, {"method": "optimizer"}],
+    # subject+shape, 8 sequences x 3 seeds: the default 3.89, 0.7 4.13, 0.5 4.30, step 0.35 and 0.7 4.22,
+    # the optimizer 3.56 deg: contracting steps is worse, so the other way, further travel.
+    "compass_steps": [{}, {"refine_success_factor": 0.7}, {"refine_success_factor": 0.5},
+                      {"refine_step": 0.35, "refine_success_factor": 0.7}, {"method": "optimizer"}],
+    # 3.89, 3.98, 3.91, 3.91, 3.88: the compass's travel is not it either.
+    "compass_travel": [{}, {"refine_step": 0.75}, {"refine_step": 1.0}, {"refine_success_factor": 1.5},
+                       {"refine_success_factor": 2.0}],
+    # In the same frames, Powell from the prediction ends 9 % lower than apf in 3 of 4 frames; apf's
+    # tracks lose the arms for tens of frames where the optimizer's follow them (35_01's right upper
+    # arm): a part the silhouette barely sees put back at the prediction before the compass.
+    "anchor": [{}, {"refine_anchor": True}],
+    # 3.64, 3.58 and 3.62 deg at 0.041-0.051 s per frame (the default 3.89 at 0.030-0.035, the optimizer 3.56):
+    "two_starts": [{"refine_start": "both"}, {"refine_start": "both", "refine_anchor": True},
+                   {"refine_start": "both", "particles": 20}],
+    "compass_start": [{"refine_start": "mean"}, {"refine_start": "both", "particles": 10},
+                      {"refine_start": "both", "refine_sweeps": 6, "particles": 20},
+                      {"refine_start": "both", "particles": 20, "refine_coarse_sweeps": 5}, {}],
+    # 3.80 (mean only), 3.69, 3.72, 3.78, 3.89 (default). Both starts through the coarse sweeps only:
+    "two_coarse": [{"refine_start": "two_coarse"}, {"refine_start": "two_coarse", "particles": 20},
+                   {"refine_start": "two_coarse", "refine_coarse_sweeps": 4},
+                   {"refine_start": "two_coarse", "particles": 20, "refine_anchor": True}],
+    # 3.65, 3.71, 3.74, 3.72: the choice against the default and the optimizer, timed in one run.
+    "two_coarse_cost": [{}, {"refine_start": "two_coarse"}, {"refine_start": "two_coarse", "particles": 20},
+                        {"method": "optimizer"}],
 }
 
 

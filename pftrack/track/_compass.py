@@ -1,11 +1,11 @@
 """numba kernels of the compass search's own work between its objective calls.
 
-Each sweep of :func:`pftrack.track.partitioned.compass_refine` builds its probes, wraps
+Each sweep of :func:`pftrack.track.compass.compass_refine` builds its probes, wraps
 them, compares their energies and builds the combined move: in NumPy some twenty small
 array calls a sweep, six sweeps a frame, against a handful of arithmetic operations on
 sixteen values. The kernels make exactly the reference's operations on every value
 (``tests/test_objective_kernel.py`` compares them with
-:func:`pftrack.track.partitioned.compass_refine_numpy` bit for bit):
+:func:`pftrack.track.compass.compass_refine_numpy` bit for bit):
 
 - a probe is ``x + eye[d] * step[d]`` (and ``-``): every coordinate gets ``x + 0.0 * step``
   or ``x + 1.0 * step``, so even a -0.0 turns into +0.0 where the reference turns it;
@@ -41,9 +41,9 @@ def _probes_kernel(x, step, d, n_angles, probes):
 
 
 @numba.njit(cache=True)
-def _move_kernel(x, step, d, e, energy, shrink, success_shrink, n_angles, combined):
+def _move_kernel(x, step, d, e, energy, shrink, success_factor, n_angles, combined):
     # The sweep's decision: combined = x + the best sign's step on every improved DOF (wrapped),
-    # the steps of the other DOF of d shrunk by shrink, the improved ones' by success_shrink
+    # the steps of the other DOF of d shrunk by shrink, the improved ones' by success_factor
     # (after the move took them). Returns the number of improved DOF.
     k = d.shape[0]
     n = x.shape[0]
@@ -63,7 +63,7 @@ def _move_kernel(x, step, d, e, energy, shrink, success_shrink, n_angles, combin
         if not energy - lo > 0:
             step[d[j]] *= shrink
         else:
-            step[d[j]] *= success_shrink
+            step[d[j]] *= success_factor
     for c in range(n):
         combined[c] = x[c] + combined[c]
     for c in range(n_angles):
@@ -87,15 +87,15 @@ def compass_probes(x: np.ndarray, step: np.ndarray, d: np.ndarray, n_angles: int
 
 
 def compass_move(x: np.ndarray, step: np.ndarray, d: np.ndarray, e: np.ndarray, energy: float,
-                 shrink: float, n_angles: int, success_shrink: float = 1.0) -> tuple[np.ndarray, int]:
+                 shrink: float, n_angles: int, success_factor: float = 1.0) -> tuple[np.ndarray, int]:
     """One sweep's decision from the probes' energies ``e`` (2k,): (combined state, improved DOF).
 
     ``step`` is updated in place: the DOF of ``d`` whose best probe did not lower ``energy``
-    are multiplied by ``shrink``, the others by ``success_shrink``. The combined state moves
+    are multiplied by ``shrink``, the others by ``success_factor``. The combined state moves
     every improved DOF by its better probe's step (before that update; the ``+`` one on a tie),
     its first ``n_angles`` coordinates wrapped.
     """
     combined = np.empty(len(x))
-    n_better = _move_kernel(x, step, d, e, float(energy), float(shrink), float(success_shrink),
+    n_better = _move_kernel(x, step, d, e, float(energy), float(shrink), float(success_factor),
                             int(n_angles), combined)
     return combined, int(n_better)

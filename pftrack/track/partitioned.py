@@ -34,8 +34,8 @@ from ..angles import circular_mean_deg, wrap_deg
 from ..errors import PftrackError
 from ..pose import BONE_INDEX, N_BONES, N_DOF
 from ._annealing import layer_weights, resample_diffuse, weighted_stats
-from ._compass import compass_move, compass_probes
 from .apf import APFResult, _energies, solve_beta
+from .compass import compass_refine, compass_refine_many
 from .resampling import normalise_log_weights
 
 
@@ -60,7 +60,10 @@ DEFAULT_REFINE_SWEEPS = 8
 DEFAULT_COARSE_LAYERS = 2     # the proposal and the trunk's layer on the half-resolution region
 DEFAULT_REFINE_COARSE_SWEEPS = 3   # the compass's first sweeps on the half-resolution region
 DEFAULT_REFINE_STEP = 0.5          # the compass's first steps: half the proposal's std
-DEFAULT_REFINE_SUCCESS_SHRINK = 1.0   # an improving DOF keeps its step (the classic compass)
+DEFAULT_REFINE_SUCCESS_FACTOR = 1.0  # an improving DOF keeps its step (the classic compass)
+#: Where the compass starts: the best particle, the proposal's mean (the prediction), both (two
+#: whole searches, the lower kept), or both through the coarse sweeps and the lower one on.
+REFINE_STARTS = ("best", "mean", "both", "two_coarse")
 
 
 @dataclass
@@ -115,207 +118,6 @@ def particle_diffusion(x: np.ndarray, dofs, shrink: float, floor: np.ndarray) ->
     return np.linalg.cholesky(cov)
 
 
-def _probe_energies(objective, probes: np.ndarray, last: np.ndarray | None) -> tuple[np.ndarray, int]:
-    """(energies, states scored) of a sweep's 2k probes (the k ``+`` ones, then the ``-`` ones).
-
-    ``last`` (k,): the sign of the probe that improved each DOF in the last sweep (0: none); a
-    DOF with a sign is scored in that direction only, the other probe's energy is +inf, which
-    the sweep's decision reads as no better. None: every probe is scored.
-    """
-    if last is None:
-        return _energies(objective, probes), len(probes)
-    keep = np.concatenate([last >= 0, last <= 0])
-    e = np.full(len(probes), np.inf)
-    e[keep] = _energies(objective, probes[keep])
-    return e, int(np.count_nonzero(keep))
-
-
-def _improving_signs(n_dof: int, d: np.ndarray, e: np.ndarray, energy: float) -> np.ndarray:
-    """(n_dof,) the sign of each DOF's best probe where it lowered ``energy`` (``+`` on a tie, as
-    the sweep's move takes it), 0 elsewhere."""
-    k = len(d)
-    signs = np.zeros(n_dof)
-    improved = np.minimum(e[:k], e[k:]) < energy
-    signs[d[improved]] = np.where(e[:k] <= e[k:], 1.0, -1.0)[improved]
-    return signs
-
-
-def _level_objective(objective, level: int):
-    """``objective`` scored at resolution ``level`` (0: itself; 1: ``objective(x, level=1)``)."""
-    return objective if level == 0 else (lambda z: objective(z, level=level))
-
-
-def _with_current(objective, probes: np.ndarray, x: np.ndarray, last) -> tuple[np.ndarray, float, int]:
-    """(probe energies, energy of ``x``, states scored): a sweep's probes (as
-    :func:`_probe_energies` scores them) and ``x`` in one call.
-
-    A sweep at another resolution than the last needs the current state's energy at the new
-    one: it rides with the probes instead of costing a call of its own.
-    """
-    keep = np.ones(len(probes), bool) if last is None else np.concatenate([last >= 0, last <= 0])
-    e_all = _energies(objective, np.vstack([probes[keep], x[None]]))
-    e = np.full(len(probes), np.inf)
-    e[keep] = e_all[:-1]
-    return e, float(e_all[-1]), int(np.count_nonzero(keep)) + 1
-
-
-def compass_refine(objective, x: np.ndarray, energy: float, step: np.ndarray,
-                   sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                   min_step: float = 0.05, momentum: bool = False,
-                   coarse_sweeps: int = 0, success_shrink: float = 1.0) -> tuple[np.ndarray, float, int]:
-    """Batched compass (coordinate pattern) search from ``x``.
-
-    Each sweep scores x +- step_d e_d for every DOF d in one call of the objective
-    (2 x 16 states, one parallel likelihood call), then moves every DOF whose best
-    probe lowered the energy, keeps the combined move if it is better still (else the
-    single best probe), and multiplies the steps of the DOF that did not improve by
-    ``shrink`` (halves them), those of the DOF that did by ``success_shrink`` (1: the
-    classic compass; below 1 every step contracts, so that the last sweeps probe at a
-    finer scale than the first even where each sweep improves).
-    With ``momentum``, a DOF that one direction improved in the last sweep is probed
-    only in that direction in the next (the other counts as no better): about half
-    the DOF improve in each sweep, so six sweeps score a fifth fewer states (off by
-    default: no more accurate, docs/tracking.md, "Compass momentum").
-    The first ``coarse_sweeps`` sweeps score ``objective(x, level=1)`` (the likelihood on
-    the half-resolution region, about twice as fast), the current state's coarse energy
-    scored with the first sweep's probes; the first full-resolution sweep scores its start
-    with its probes, and when the coarse sweeps ended above ``energy`` (the two resolutions'
-    minima differ) the search goes on from the start instead, so it never returns a state
-    worse than its start. The probes and the decision are numba passes (:mod:`._compass`); the
-    same bits as :func:`compass_refine_numpy`.
-
-    Returns
-    -------
-    (state, energy, evaluations)
-        ``energy`` at full resolution.
-    """
-    x = np.array(x, dtype=np.float64)
-    step = np.array(step, dtype=np.float64)
-    if x.ndim != 1 or step.shape != x.shape:
-        return compass_refine_numpy(objective, x, energy, step, sweeps, shrink, min_step, momentum,
-                                    coarse_sweeps, success_shrink)
-    n_angles = min(N_BONES, len(x))
-    n_eval = 0
-    last = np.zeros(len(x))
-    x0, e0 = x.copy(), float(energy)
-    level = 0
-    for sweep in range(int(sweeps)):
-        d = np.flatnonzero(step > min_step)
-        if not len(d):
-            break
-        probes = compass_probes(x, step, d, n_angles)
-        f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
-        signs = last[d] if momentum else None
-        switch = (sweep < coarse_sweeps) != (level == 1)
-        level = 1 - level if switch else level
-        e, energy, n, x, probes = _sweep_energies(f, probes, x, energy, signs, switch, level, x0, e0,
-                                                  lambda z: compass_probes(z, step, d, n_angles))
-        n_eval += n
-        if momentum:
-            last = _improving_signs(len(x), d, e, energy)
-        combined, n_better = compass_move(x, step, d, e, energy, shrink, n_angles, success_shrink)
-        if not n_better:
-            continue
-        e_comb = float(_energies(f, combined[None])[0])
-        n_eval += 1
-        i = int(np.argmin(e))
-        if e_comb <= e[i]:
-            x, energy = combined, e_comb
-        else:
-            x, energy = probes[i].copy(), float(e[i])
-    if level == 1:
-        x, energy, n = _finish_coarse(objective, x, x0, e0)
-        n_eval += n
-    return x, float(energy), n_eval
-
-
-def _sweep_energies(f, probes, x, energy, signs, switch: bool, level: int, x0, e0, probes_at):
-    """(probe energies, energy, states scored, state, probes) of one compass sweep.
-
-    At a change of resolution (``switch``) the current state is scored again with the probes;
-    arriving at full resolution (``level`` 0) above the start's energy ``e0`` (the two
-    resolutions' minima differ), the sweep goes on from the start ``x0``, probed by ``probes_at``.
-    """
-    if not switch:
-        e, n = _probe_energies(f, probes, signs)
-        return e, energy, n, x, probes
-    e, energy, n = _with_current(f, probes, x, signs)
-    if level == 0 and energy > e0:
-        x, energy = x0.copy(), e0
-        probes = probes_at(x)
-        e, n_start = _probe_energies(f, probes, signs)
-        n += n_start
-    return e, energy, n, x, probes
-
-
-def _finish_coarse(objective, x, x0, e0) -> tuple[np.ndarray, float, int]:
-    """(state, full-resolution energy, states scored) when the sweeps end at half resolution:
-    ``x`` scored at full resolution, or the start when that is lower."""
-    e = float(_energies(objective, x[None])[0])
-    return (x, e, 1) if e <= e0 else (np.array(x0, dtype=np.float64), float(e0), 1)
-
-
-def compass_refine_numpy(objective, x: np.ndarray, energy: float, step: np.ndarray,
-                         sweeps: int = DEFAULT_REFINE_SWEEPS, shrink: float = 0.5,
-                         min_step: float = 0.05, momentum: bool = False,
-                         coarse_sweeps: int = 0, success_shrink: float = 1.0) -> tuple[np.ndarray, float, int]:
-    """:func:`compass_refine` by NumPy alone: its reference, the same bits and returns."""
-    x = np.asarray(x, float).copy()
-    step = np.asarray(step, float).copy()
-    n_dof = len(x)
-    n_eval = 0
-    eye = np.eye(n_dof)
-    last = np.zeros(n_dof)
-    x0, e0 = x.copy(), float(energy)
-    level = 0
-
-    def probes_of(x, d):
-        p = np.concatenate([x + eye[d] * step[d, None], x - eye[d] * step[d, None]])
-        p[:, :N_BONES] = wrap_deg(p[:, :N_BONES])
-        return p
-
-    for sweep in range(int(sweeps)):
-        active = step > min_step
-        if not active.any():
-            break
-        d = np.flatnonzero(active)
-        probes = probes_of(x, d)
-        f = _level_objective(objective, 1 if sweep < coarse_sweeps else 0)
-        signs = last[d] if momentum else None
-        switch = (sweep < coarse_sweeps) != (level == 1)
-        level = 1 - level if switch else level
-        e, energy, n, x, probes = _sweep_energies(f, probes, x, energy, signs, switch, level, x0, e0,
-                                                  lambda z: probes_of(z, d))
-        n_eval += n
-        if momentum:
-            last = _improving_signs(n_dof, d, e, energy)
-        k = len(d)
-        e_plus, e_minus = e[:k], e[k:]
-        gain = energy - np.minimum(e_plus, e_minus)
-        better = gain > 0
-        if not better.any():
-            step[d] *= shrink
-            continue
-        move = np.zeros(n_dof)
-        sign = np.where(e_plus <= e_minus, 1.0, -1.0)
-        move[d[better]] = sign[better] * step[d[better]]
-        combined = x + move
-        combined[:N_BONES] = wrap_deg(combined[:N_BONES])
-        e_comb = float(_energies(f, combined[None])[0])
-        n_eval += 1
-        i = int(np.argmin(e))
-        if e_comb <= e[i]:
-            x, energy = combined, e_comb
-        else:
-            x, energy = probes[i].copy(), float(e[i])
-        step[d[~better]] *= shrink
-        step[d[better]] *= success_shrink
-    if level == 1:
-        x, energy, n = _finish_coarse(objective, x, x0, e0)
-        n_eval += n
-    return x, float(energy), n_eval
-
-
 def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.random.Generator,
                        n_particles: int, stage_layers: int = DEFAULT_STAGE_LAYERS,
                        stages=DEFAULT_STAGES, ess_fraction: float = 0.5, shrink: float = 0.6,
@@ -324,7 +126,8 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        partitions: dict | None = None, record: list | None = None,
                        coarse_layers: int = 0, refine_momentum: bool = False,
                        refine_coarse_sweeps: int = 0, refine_step: float = DEFAULT_REFINE_STEP,
-                       refine_success_shrink: float = DEFAULT_REFINE_SUCCESS_SHRINK) -> APFResult:
+                       refine_success_factor: float = DEFAULT_REFINE_SUCCESS_FACTOR,
+                       refine_anchor: bool = False, refine_start: str = "best") -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -345,7 +148,9 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     refine_momentum : the compass sweeps' ``momentum``
     refine_coarse_sweeps : the compass sweeps scored at half resolution (``coarse_sweeps``)
     refine_step : the compass's first steps, a fraction of the proposal's standard deviations
-    refine_success_shrink : the compass's ``success_shrink``
+    refine_success_factor : the compass's ``success_factor``
+    refine_anchor : before the compass, try the best state with one stage's DOF put back at the
+        proposal's mean or at the stage's posterior mean (:func:`anchored_start`)
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
     coarse_layers : int
@@ -429,13 +234,74 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
         post_mean[dofs], post_std[dofs] = m[dofs], sd[dofs]
     if not np.isfinite(e).any():
         degenerate = True
+    if refine_start not in REFINE_STARTS:
+        raise PftrackError(f"unknown compass start {refine_start!r}; choose from {', '.join(REFINE_STARTS)}")
+    if refine_anchor and np.isfinite(best_e):
+        best_x, best_e, k = anchored_start(objective, best_x, best_e, (mean, post_mean),
+                                           [parts[st] for st in stages])
+        n_eval += k
     if refine_sweeps > 0 and np.isfinite(best_e):
         step = np.maximum(np.sqrt(np.diag(cov)) * refine_step, floor)
-        best_x, best_e, k = compass_refine(objective, best_x, best_e, step, sweeps=refine_sweeps,
-                                           momentum=refine_momentum, coarse_sweeps=refine_coarse_sweeps,
-                                           success_shrink=refine_success_shrink)
-        n_eval += k
+
+        def refine(x0, e0):
+            return compass_refine(objective, x0, e0, step, sweeps=refine_sweeps, momentum=refine_momentum,
+                                  coarse_sweeps=refine_coarse_sweeps, success_factor=refine_success_factor)
+
+        if refine_start == "two_coarse" and refine_coarse_sweeps > 0:
+            best_x, best_e, k = _two_start_compass(objective, best_x, best_e, mean, step, refine_sweeps,
+                                                   refine_coarse_sweeps, refine_momentum, refine_success_factor)
+            n_eval += k
+        else:
+            if refine_start in ("best", "both", "two_coarse"):
+                xb, eb, k = refine(best_x, best_e)
+                n_eval += k
+            else:
+                xb, eb = best_x, best_e
+            if refine_start in ("mean", "both"):
+                e_mean = float(_energies(objective, mean[None])[0])
+                xm, em, k = refine(mean, e_mean)
+                n_eval += k + 1
+                if em < eb:
+                    xb, eb = xm, em
+            best_x, best_e = xb, eb
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
+
+
+def _two_start_compass(objective, best_x, best_e, mean, step, sweeps, coarse, momentum, success):
+    """(state, energy, evaluations): the compass's coarse sweeps from the best particle and from
+    the proposal's mean in lockstep (their probes in the same calls), then its full-resolution
+    sweeps from the lower of the two, with its steps."""
+    e_mean = float(_energies(objective, np.asarray(mean, float)[None])[0])
+    steps = [np.empty(len(step)), np.empty(len(step))]
+    ends, _ = compass_refine_many(objective, [best_x, mean], [best_e, e_mean], step, sweeps=coarse,
+                                  momentum=momentum, coarse_sweeps=coarse, success_factor=success,
+                                  steps_out=steps)
+    i = int(np.argmin([e for _, e, _ in ends]))
+    x, e, k = compass_refine(objective, ends[i][0], ends[i][1], steps[i], sweeps=sweeps - coarse,
+                             momentum=momentum, success_factor=success)
+    return x, e, 1 + sum(n for _, _, n in ends) + k
+
+
+def anchored_start(objective, x: np.ndarray, energy: float, anchors, groups) -> tuple[np.ndarray, float, int]:
+    """(state, energy, states scored): ``x``, or the lowest of its variants with one group of DOF
+    taken from one anchor, when that is lower.
+
+    Where the silhouette barely sees a part (an arm over the trunk), the best particle's values
+    of it are one random draw among nearly equal energies; the proposal's mean (the dynamics'
+    prediction) or the cloud's weighted mean is the smoother guess, and the search keeps it when
+    the objective agrees. One call of ``len(anchors) x len(groups)`` states.
+    """
+    cand = []
+    for a in anchors:
+        for dofs in groups:
+            c = np.array(x, dtype=np.float64)
+            c[list(dofs)] = np.asarray(a, float)[list(dofs)]
+            cand.append(c)
+    e = _energies(objective, np.array(cand))
+    i = int(np.argmin(e))
+    if e[i] < energy:
+        return cand[i], float(e[i]), len(cand)
+    return np.array(x, dtype=np.float64), float(energy), len(cand)
 
 
 def _weights(e: np.ndarray, target_ess: float) -> tuple[np.ndarray, float]:

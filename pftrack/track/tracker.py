@@ -72,7 +72,8 @@ from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
 from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_STEP,
-                          DEFAULT_REFINE_SUCCESS_SHRINK, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, PARTITIONED_PARTICLES, partitioned_search)
+                          DEFAULT_REFINE_SUCCESS_FACTOR, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS,
+                          DEFAULT_STAGES, PARTITIONED_PARTICLES, REFINE_STARTS, partitioned_search)
 from .restarts import combine_tracks
 from .start import repair_start_pose
 
@@ -169,7 +170,9 @@ class TrackerSettings:
     refine_coarse_sweeps: int = DEFAULT_REFINE_COARSE_SWEEPS  # apf "partitioned": first compass sweeps at half resolution
     refine_step: float = DEFAULT_REFINE_STEP   # apf "partitioned": first compass steps / the proposal's std
     # apf "partitioned": factor on the compass step of a DOF its sweep improved (1: kept; the others' halve)
-    refine_success_shrink: float = DEFAULT_REFINE_SUCCESS_SHRINK
+    refine_success_factor: float = DEFAULT_REFINE_SUCCESS_FACTOR
+    refine_anchor: bool = False       # apf "partitioned": try each part back at the prediction before the compass
+    refine_start: str = "best"        # apf "partitioned": the compass from the best particle, the prediction or both
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
@@ -228,9 +231,11 @@ class TrackerSettings:
         if not all(np.isfinite(f) and f > 0.0 for f in floors):
             raise PftrackError(f"the static prior's floors must be positive degrees, got prior_min_std "
                                f"{self.prior_min_std} and prior_min_std_arms {self.prior_min_std_arms}")
-        if not (self.refine_step > 0.0 and 0.0 < self.refine_success_shrink <= 1.0):
-            raise PftrackError(f"the compass needs refine_step > 0 and 0 < refine_success_shrink <= 1, got "
-                               f"{self.refine_step} and {self.refine_success_shrink}")
+        if self.refine_start not in REFINE_STARTS:
+            raise PftrackError(f"unknown compass start {self.refine_start!r} (choose {', '.join(REFINE_STARTS)})")
+        if not (self.refine_step > 0.0 and 0.0 < self.refine_success_factor <= 4.0):
+            raise PftrackError(f"the compass needs refine_step > 0 and 0 < refine_success_factor <= 4, got "
+                               f"{self.refine_step} and {self.refine_success_factor}")
         if min(self.coast_frames, self.coast_incomplete_frames) < 0 or self.coast_gain < 1.0:
             raise PftrackError(f"coasting needs coast_frames >= 0, coast_incomplete_frames >= 0 and "
                                f"coast_gain >= 1, got {self.coast_frames}, {self.coast_incomplete_frames} "
@@ -429,7 +434,9 @@ class Tracker:
                                   refine_sweeps=s.refine_sweeps, coarse_layers=s.coarse_layers,
                                   refine_momentum=s.refine_momentum,
                                   refine_coarse_sweeps=s.refine_coarse_sweeps, refine_step=s.refine_step,
-                                  refine_success_shrink=s.refine_success_shrink, record=record)
+                                  refine_success_factor=s.refine_success_factor,
+                                  refine_anchor=s.refine_anchor, refine_start=s.refine_start,
+                                  record=record)
 
     def _search(self, objective: Objective, x0: np.ndarray, model: ARModel | None,
                 rng: np.random.Generator):
