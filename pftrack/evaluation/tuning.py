@@ -237,8 +237,10 @@ SWEEPS = {
                    {"refine_start": "two_coarse", "refine_coarse_sweeps": 4},
                    {"refine_start": "two_coarse", "particles": 20, "refine_anchor": True}],
     # 3.65, 3.71, 3.74, 3.72: the choice against the default and the optimizer, timed in one run.
-    "two_coarse_cost": [{}, {"refine_start": "two_coarse"}, {"refine_start": "two_coarse", "particles": 20},
-                        {"method": "optimizer"}],
+    # subject+shape: 3.89 (0.026 s), 3.65 (0.027), 3.71 (0.025), the optimizer 3.56 (0.094); subject:
+    # 3.82, 3.70, 3.75, the optimizer 3.74. The default since 2026-12-25: two compass starts.
+    "two_coarse_cost": [{"refine_start": "best"}, {"refine_start": "two_coarse"},
+                        {"refine_start": "two_coarse", "particles": 20}, {"method": "optimizer"}],
 }
 
 

@@ -64,6 +64,10 @@ DEFAULT_REFINE_SUCCESS_FACTOR = 1.0  # an improving DOF keeps its step (the clas
 #: Where the compass starts: the best particle, the proposal's mean (the prediction), both (two
 #: whole searches, the lower kept), or both through the coarse sweeps and the lower one on.
 REFINE_STARTS = ("best", "mean", "both", "two_coarse")
+# Chosen on the eight training sequences with their body shapes out of the database too (2026-12-25,
+# docs/tracking.md "Two compass starts"): where the silhouette barely sees a part, the best particle's
+# value of it is one draw among nearly equal energies, and the descent from the prediction ends lower.
+DEFAULT_REFINE_START = "two_coarse"
 
 
 @dataclass
@@ -127,7 +131,7 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
                        coarse_layers: int = 0, refine_momentum: bool = False,
                        refine_coarse_sweeps: int = 0, refine_step: float = DEFAULT_REFINE_STEP,
                        refine_success_factor: float = DEFAULT_REFINE_SUCCESS_FACTOR,
-                       refine_anchor: bool = False, refine_start: str = "best") -> APFResult:
+                       refine_anchor: bool = False, refine_start: str = DEFAULT_REFINE_START) -> APFResult:
     """Partitioned annealed search from the Gaussian proposal N(mean, cov) over the 16 DOF.
 
     Parameters
@@ -151,6 +155,10 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
     refine_success_factor : the compass's ``success_factor``
     refine_anchor : before the compass, try the best state with one stage's DOF put back at the
         proposal's mean or at the stage's posterior mean (:func:`anchored_start`)
+    refine_start : where the compass starts (:data:`REFINE_STARTS`): ``"best"`` the best particle;
+        ``"mean"`` the proposal's mean (the best particle kept if lower); ``"both"`` two whole
+        searches, the lower kept; ``"two_coarse"`` both starts through the coarse sweeps in lockstep,
+        then the lower one alone (without coarse sweeps: ``"best"``)
     partitions : optional name -> DOF indices replacing :data:`PARTITIONS`
     record : list, optional; receives one :class:`LayerRecord` per layer
     coarse_layers : int

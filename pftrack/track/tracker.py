@@ -73,7 +73,8 @@ from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
 from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_STEP,
                           DEFAULT_REFINE_SUCCESS_FACTOR, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS,
-                          DEFAULT_STAGES, PARTITIONED_PARTICLES, REFINE_STARTS, partitioned_search)
+                          DEFAULT_REFINE_START, DEFAULT_STAGES, PARTITIONED_PARTICLES, REFINE_STARTS,
+                          partitioned_search)
 from .restarts import combine_tracks
 from .start import repair_start_pose
 
@@ -112,7 +113,7 @@ EFFORTS = ("default", "thorough")
 # The compass as when this was chosen (docs/gait_analysis.md, "A thorough search"): six sweeps, all at full
 # resolution.
 THOROUGH_SEARCH = {"particles": 600, "stage_layers": 3, "restarts": 2, "dynamics_min_std": 3.0,
-                   "refine_sweeps": 6, "refine_coarse_sweeps": 0}
+                   "refine_sweeps": 6, "refine_coarse_sweeps": 0, "refine_start": "best"}
 THOROUGH_LEG_FLOOR = 8.0
 
 
@@ -172,7 +173,7 @@ class TrackerSettings:
     # apf "partitioned": factor on the compass step of a DOF its sweep improved (1: kept; the others' halve)
     refine_success_factor: float = DEFAULT_REFINE_SUCCESS_FACTOR
     refine_anchor: bool = False       # apf "partitioned": try each part back at the prediction before the compass
-    refine_start: str = "best"        # apf "partitioned": the compass from the best particle, the prediction or both
+    refine_start: str = DEFAULT_REFINE_START  # apf "partitioned": the compass from the best particle, the prediction or both
     # apf: per joint angle (a, b) of the reported spread sqrt((a sd)^2 + b^2) (track.calibration); None: raw
     spread_calibration: tuple | None = DEFAULT_SPREAD_CALIBRATION
     ess_fraction: float = DEFAULT_ESS_FRACTION
