@@ -10,7 +10,7 @@ import pytest
 from pftrack.errors import PftrackError
 from pftrack.pose import N_DOF
 from pftrack.track.compass import compass_refine_many
-from pftrack.track.partitioned import (PARTITIONS, _two_start_compass, anchored_start, compass_refine,
+from pftrack.track.partitioned import (PARTITIONS, _refine, anchored_start, compass_refine,
                                        particle_diffusion, partitioned_search)
 
 
@@ -335,7 +335,7 @@ def test_two_start_compass_goes_on_from_the_lower_start():
     mean = deep + 2.0
     step = np.full(N_DOF, 1.0)
     alone, e_alone, _ = compass_refine(f, best, float(f(best)[0]), step, sweeps=8, coarse_sweeps=3)
-    x, e, n = _two_start_compass(f, best, float(f(best)[0]), mean, step, 8, 3, False, 1.0)
+    x, e, n = _refine(f, best, float(f(best)[0]), mean, step, "two_coarse", 8, 3, False, 1.0)
     assert e < e_alone and np.abs(x - deep).max() < np.abs(alone - deep).max()
     assert e <= min(float(f(best)[0]), float(f(mean)[0])) and n > 0
 

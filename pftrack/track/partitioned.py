@@ -250,44 +250,37 @@ def partitioned_search(objective, mean: np.ndarray, cov: np.ndarray, rng: np.ran
         n_eval += k
     if refine_sweeps > 0 and np.isfinite(best_e):
         step = np.maximum(np.sqrt(np.diag(cov)) * refine_step, floor)
-
-        def refine(x0, e0):
-            return compass_refine(objective, x0, e0, step, sweeps=refine_sweeps, momentum=refine_momentum,
-                                  coarse_sweeps=refine_coarse_sweeps, success_factor=refine_success_factor)
-
-        if refine_start == "two_coarse" and refine_coarse_sweeps > 0:
-            best_x, best_e, k = _two_start_compass(objective, best_x, best_e, mean, step, refine_sweeps,
-                                                   refine_coarse_sweeps, refine_momentum, refine_success_factor)
-            n_eval += k
-        else:
-            if refine_start in ("best", "both", "two_coarse"):
-                xb, eb, k = refine(best_x, best_e)
-                n_eval += k
-            else:
-                xb, eb = best_x, best_e
-            if refine_start in ("mean", "both"):
-                e_mean = float(_energies(objective, mean[None])[0])
-                xm, em, k = refine(mean, e_mean)
-                n_eval += k + 1
-                if em < eb:
-                    xb, eb = xm, em
-            best_x, best_e = xb, eb
+        best_x, best_e, k = _refine(objective, best_x, best_e, mean, step, refine_start, int(refine_sweeps),
+                                    min(int(refine_coarse_sweeps), int(refine_sweeps)), refine_momentum,
+                                    refine_success_factor)
+        n_eval += k
     return APFResult(best_x, best_e, post_mean, post_std, betas, n_eval, degenerate)
 
 
-def _two_start_compass(objective, best_x, best_e, mean, step, sweeps, coarse, momentum, success):
-    """(state, energy, evaluations): the compass's coarse sweeps from the best particle and from
-    the proposal's mean in lockstep (their probes in the same calls), then its full-resolution
-    sweeps from the lower of the two, with its steps."""
-    e_mean = float(_energies(objective, np.asarray(mean, float)[None])[0])
+def _refine(objective, best_x, best_e, mean, step, start: str, sweeps: int, coarse: int, momentum: bool,
+            success: float) -> tuple[np.ndarray, float, int]:
+    """(state, energy, evaluations) of the compass search after the particles, from ``start``
+    (:data:`REFINE_STARTS`); several starts run in lockstep, their probes in the same calls."""
+    kw = dict(momentum=momentum, success_factor=success)
+    if start == "best" or (start == "two_coarse" and coarse == 0):
+        return compass_refine(objective, best_x, best_e, step, sweeps=sweeps, coarse_sweeps=coarse, **kw)
+    mean = np.asarray(mean, dtype=np.float64)
+    e_mean = float(_energies(objective, mean[None])[0])
+    if start == "mean":
+        x, e, k = compass_refine(objective, mean, e_mean, step, sweeps=sweeps, coarse_sweeps=coarse, **kw)
+        return (x, e, k + 1) if e < best_e else (np.array(best_x, dtype=np.float64), float(best_e), k + 1)
+    first = coarse if start == "two_coarse" else sweeps
     steps = [np.empty(len(step)), np.empty(len(step))]
-    ends, _ = compass_refine_many(objective, [best_x, mean], [best_e, e_mean], step, sweeps=coarse,
-                                  momentum=momentum, coarse_sweeps=coarse, success_factor=success,
-                                  steps_out=steps)
-    i = int(np.argmin([e for _, e, _ in ends]))
-    x, e, k = compass_refine(objective, ends[i][0], ends[i][1], steps[i], sweeps=sweeps - coarse,
-                             momentum=momentum, success_factor=success)
-    return x, e, 1 + sum(n for _, _, n in ends) + k
+    ends, _ = compass_refine_many(objective, [best_x, mean], [best_e, e_mean], step, sweeps=first,
+                                  coarse_sweeps=coarse, steps_out=steps, **kw)
+    n_eval = 1 + sum(n for _, _, n in ends)
+    i = int(np.argmin([e for _, e, _ in ends]))   # the particle's on a tie
+    x, e = ends[i][0], ends[i][1]
+    if start == "both":
+        return x, e, n_eval
+    # "two_coarse": the full-resolution sweeps from the lower start, with its steps.
+    x, e, k = compass_refine(objective, x, e, steps[i], sweeps=sweeps - coarse, **kw)
+    return x, e, n_eval + k
 
 
 def anchored_start(objective, x: np.ndarray, energy: float, anchors, groups) -> tuple[np.ndarray, float, int]:
