@@ -59,7 +59,10 @@ def apf_global(case):
 def test_apf_default_settings_track_the_held_out_walk(case, apf_local):
     r, err = apf_local
     assert r.states.shape == (N_FRAMES, 16) and np.isfinite(r.states).all()
-    assert r.status == ["ok"] * N_FRAMES
+    # Never lost: every frame searched and kept. A "relabel" run is allowed: with two compass starts
+    # (2026-12-25) seed 0 exchanged the legs at frame 17 and the track-level decision undid it, which
+    # the error bounds below check (as labelled, against the truth).
+    assert set(r.status) <= {"ok", "relabel"} and r.status[:2] == ["ok", "ok"], r.status
     np.testing.assert_array_equal(r.states[:2], case[1].truth[:2])      # the given frames
     assert np.isfinite(r.energy[2:]).all() and np.isfinite(r.spread).all()
     assert (r.spread[2:, :10] > 0).all()
