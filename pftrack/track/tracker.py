@@ -71,9 +71,9 @@ from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
-from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_STEP,
-                          DEFAULT_REFINE_SUCCESS_FACTOR, DEFAULT_REFINE_SWEEPS, DEFAULT_STAGE_LAYERS,
-                          DEFAULT_REFINE_START, DEFAULT_STAGES, PARTITIONED_PARTICLES, REFINE_STARTS,
+from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_START,
+                          DEFAULT_REFINE_STEP, DEFAULT_REFINE_SUCCESS_FACTOR, DEFAULT_REFINE_SWEEPS,
+                          DEFAULT_STAGE_LAYERS, DEFAULT_STAGES, PARTITIONED_PARTICLES, REFINE_STARTS,
                           partitioned_search)
 from .restarts import combine_tracks
 from .start import repair_start_pose
