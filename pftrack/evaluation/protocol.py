@@ -83,7 +83,7 @@ class ExperimentConfig:
     fps: float = 30.0
     n_sequences: int = PAPER_N_SEQUENCES
     frames: int | None = None          # cap on each sequence's length (None: the whole trial)
-    n_shapes: int = 15                 # first N default shapes (database and validation)
+    n_shapes: int = 15                 # first N default shapes: the database's (and validation's, by default)
     seed: int = 0
     particles: int | None = None       # None: the tracker's defaults
     layers: int | None = None

@@ -21,7 +21,9 @@ The first layers may be scored on the half-resolution region (``coarse_layers``)
 A short batched compass search (:func:`compass_refine`)
 then takes the best particle to the floor of its basin, every probe of a sweep
 scored in one parallel likelihood call (Gall et al.'s local optimisation after the
-global stage).
+global stage). By default its coarse sweeps also start from the proposal's mean, the
+prediction, in the same calls (``refine_start="two_coarse"``, :func:`_refine`), and the
+full-resolution sweeps go on from the lower of the two.
 """
 
 from __future__ import annotations
