@@ -204,6 +204,9 @@ def test_labels_benchmark_finds_the_exchanges_on_clean_walks():
     assert r["cases"] == {"none": 2, "legs": 4, "arms": 4, "both": 4}
     assert r["found"]["legs_only"] == {"none": 2, "legs": 4}
     assert r["found"]["joint"]["none"] == 2 and r["found"]["joint"]["legs"] == 4
+    # Exchanges at crossings where the legs stalled (no jump, a bounce): found too.
+    r = run_labels_benchmark(tracks, noise=(0.0,), cuts=(23, 51), stall=2, out=lambda m: None)
+    assert r["found"]["legs_only"] == {"none": 2, "legs": 4} and r["found"]["joint"]["legs"] == 4
 
 
 def test_unseen_shapes_are_outside_the_presets():
@@ -313,7 +316,7 @@ def test_joint_decision_is_the_minimum_over_every_labelling():
         # Noise as large as the swing, so that many labellings are close and the costs' details decide.
         s = _swinging_walk(n=9, seed=trial, noise=12.0)
         s[5:] = relabel(s[5:], legs=bool(trial % 2), arms=trial > 0)
-        legs, arms = joint_labels(s, fixed=2)
+        legs, arms = joint_labels(s, fixed=2, bounce_cost=0.0)
         best = min(_joint_cost(s, (0, 0) + lg, (0, 0) + am)
                    for lg in itertools.product((0, 1), repeat=7) for am in itertools.product((0, 1), repeat=7))
         assert not legs[:2].any() and not arms[:2].any()
@@ -371,7 +374,7 @@ def test_legs_decision_is_the_minimum_over_every_labelling():
     for start in (20, 32, 44, 56):
         s = truth[start:start + 10] + np.random.default_rng(start).normal(0, 8.0, (10, 16)) * (np.arange(16) < 14)
         s[6:] = relabel(s[6:], legs=True)
-        got = consistent_labels(s, "legs").astype(int)
+        got = consistent_labels(s, "legs", bounce_cost=0.0).astype(int)
         best = min(cost(s, (0, 0) + lab) for lab in itertools.product((0, 1), repeat=8))
         assert got[:2].sum() == 0 and cost(s, got) == pytest.approx(best, abs=1e-9)
 
@@ -394,3 +397,74 @@ def test_pair_viterbi_is_the_minimum_over_every_state_sequence():
         best = min(cost(q) for q in itertools.product(range(m), repeat=n))
         got = _viterbi(trip, unary, switch)
         assert got[0] == 0 and cost(tuple(got)) == pytest.approx(best, abs=1e-12)
+        # A switch cost of its own per step (steps[k]: from sample k - 1 to k; steps[0] unused).
+        steps = rng.random((n, m, m)) * 2.0
+
+        def cost_steps(q):
+            return cost(q) - sum(switch[q[k - 1], q[k]] for k in range(1, n)) + sum(
+                steps[k, q[k - 1], q[k]] for k in range(1, n))
+
+        best = min(cost_steps(q) for q in itertools.product(range(m), repeat=n))
+        got = _viterbi(trip, unary, steps)
+        assert cost_steps(tuple(got)) == pytest.approx(best, abs=1e-12)
+
+
+# -- bounces: legs that met and parted on the same side --------------------------------------------
+
+def _walk(seed, n=100):
+    return _walk_states(n=n, rng=np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_true_walks_have_no_bounce(seed):
+    """A walker's thigh difference turns only far from zero: walks of seeds of their own, with noise."""
+    from pftrack.track.labels import leg_bounces
+
+    truth = _walk([7, 1, seed])
+    for sd in (0.0, 1.5, 3.0):
+        s = truth + np.random.default_rng(seed).normal(0, sd, truth.shape) * (np.arange(16) < 14)
+        assert len(leg_bounces(s)) == 0
+
+
+def _crossing_after(truth, frame):
+    d = truth[:, BONE_INDEX["l_thigh"]] - truth[:, BONE_INDEX["r_thigh"]]
+    after = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1])) + 1
+    return int(after[after >= frame][0])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_stalled_crossing_is_found_and_its_labels_exchanged(seed):
+    """The tracker's bounce: the legs held together for four frames at a real crossing, then parted on
+    the side they came from (labels exchanged from there). The smoothness cost alone sees no jump."""
+    from pftrack.bench.labels import stall_legs
+    from pftrack.track.labels import joint_labels, leg_bounces
+
+    truth = _walk([7, 1, seed])
+    c = _crossing_after(truth, 35)
+    s = truth.copy()
+    s[c:] = relabel(s[c:], legs=True)
+    s = stall_legs(s, c, 2)
+    # The stall: thighs within a degree over c-2 .. c+1, on the side of frame c-3.
+    d = s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]]
+    assert np.all(np.abs(d[c - 2:c + 2]) <= 1.0) and np.all(np.sign(d[c - 2:c + 2]) == np.sign(d[c - 3]))
+    b = leg_bounces(s)
+    assert len(b) == 1 and abs(int(b[0]) - c) <= 2
+    want = np.arange(len(s)) >= c
+    assert np.sum(consistent_labels(s, "legs", bounce_cost=0.0) != want) > 10     # missed without the cue
+    assert np.sum(consistent_labels(s, "legs") != want) <= 2
+    legs, arms = joint_labels(s)
+    assert np.sum(legs != want) <= 2 and arms.sum() <= 2
+
+
+def test_a_jump_the_smoothness_undid_is_not_exchanged_twice():
+    """An exchange cut in near a crossing leaves a small jump that also looks like a turn near zero;
+    the bounces are looked for after the smoothness decision, so the labels change once."""
+    from pftrack.track.labels import joint_labels, leg_bounces
+
+    truth = _walk([7, 3])
+    s = truth.copy()
+    s[51:] = relabel(s[51:], legs=True)
+    assert len(leg_bounces(s)) == 1                      # the cut itself, seen as a bounce
+    want = np.arange(len(s)) >= 51
+    for legs in (consistent_labels(s, "legs"), joint_labels(s)[0]):
+        assert np.sum(legs != want) <= 2 and np.sum(np.diff(legs.astype(int)) != 0) == 1

@@ -14,12 +14,18 @@ tools follow from that:
   at that frame; exchanging the labels of the frames after it removes it;
 - :func:`joint_labels`, the same decision over the legs' and the arms' labels
   together, with the arms' swing against the legs as a third cue: the tracker's
-  decision for the deformable model.
+  decision for the deformable model;
+- :func:`leg_bounces`, the frames where the legs met and parted again on the
+  same side: a tracker whose legs stalled where they really crossed leaves no
+  large second difference, but a walker's thigh difference never turns near
+  zero. Both decisions charge keeping the labels across such a frame.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.signal import find_peaks
 
 from ..angles import wrap_deg
 from ..pose import BONE_INDEX, N_DOF
@@ -67,9 +73,82 @@ def relabel(states: np.ndarray, legs: bool = False, arms: bool = False) -> np.nd
     return s
 
 
+def relabel_track(states: np.ndarray, legs: np.ndarray, arms: np.ndarray | None = None) -> np.ndarray:
+    """A track (a copy) with the legs' labels exchanged where ``legs`` and the arms' where ``arms`` (per frame)."""
+    s = np.array(states, float)
+    for group, flip in (("legs", legs), ("arms", arms)):
+        if flip is not None and np.any(flip):
+            s[flip] = s[flip][:, _SWAP[group][:s.shape[-1]]]
+    return s
+
+
 def label_variants(state: np.ndarray) -> np.ndarray:
     """(4, ..., 16) the state(s) as given, arms exchanged, legs exchanged, both exchanged (in that order)."""
     return np.stack([relabel(state, legs=lg, arms=am) for lg in (False, True) for am in (False, True)])
+
+
+# A walker's left-minus-right thigh angle swings between its extremes: over the true side-view
+# tracks of the 42 CMU walks of ../shared and 8 gait-model walks (bench.labels.true_tracks, 200
+# frames), with 0, 1.5 or 3 deg of noise per angle, every turn of the smoothed difference with a
+# prominence of half its amplitude A (the 90th percentile of |difference|) lies at 0.79 A or more
+# beyond zero. A turn below BOUNCE_LEVEL x A is the legs bouncing off each other; keeping the labels
+# across it costs BOUNCE_COST (twice a change of labels: the decision exchanges them there unless
+# the rest of the track strongly disagrees).
+BOUNCE_LEVEL = 0.35
+BOUNCE_PROMINENCE = 0.5
+BOUNCE_SMOOTH_S = 1.0 / 30.0
+BOUNCE_COST = 100.0
+
+
+def leg_bounces(states: np.ndarray, fps: float = 30.0, level: float = BOUNCE_LEVEL,
+                prominence: float = BOUNCE_PROMINENCE) -> np.ndarray:
+    """Frames where the thighs met and parted on the same side: the labels exchanged after them.
+
+    The left-minus-right thigh angle (unknown frames bridged linearly) is smoothed by a
+    Gaussian of ``BOUNCE_SMOOTH_S`` seconds; a turn of it (a peak of the difference or of
+    its negative with a prominence of at least ``prominence`` x A, A its 90th percentile
+    of magnitude) whose value lies less than ``level`` x A beyond zero, on the side it
+    turns back from, is a bounce. Where the track's legs really crossed, the difference
+    passes through zero and turns only near +-A.
+
+    Parameters
+    ----------
+    states : (F, >=6) track (NaN rows where unknown)
+    fps : float
+    level, prominence : float
+        Fractions of the amplitude A.
+
+    Returns
+    -------
+    (B,) int array
+        The frames p of the bounces, ascending: the legs' labels of frames p + 1 on are
+        the ones exchanged with respect to frames up to p.
+    """
+    s = np.asarray(states, float)
+    with np.errstate(invalid="ignore"):
+        d = wrap_deg(s[:, BONE_INDEX["l_thigh"]] - s[:, BONE_INDEX["r_thigh"]])
+    known = np.isfinite(d)
+    if known.sum() < 5:
+        return np.zeros(0, np.int64)
+    t = np.arange(len(d))
+    d = gaussian_filter1d(np.interp(t, t[known], d[known]), BOUNCE_SMOOTH_S * float(fps), mode="nearest")
+    amp = float(np.percentile(np.abs(d), 90))
+    if amp <= 0.0:
+        return np.zeros(0, np.int64)
+    found = []
+    for sign in (1.0, -1.0):
+        peaks, _ = find_peaks(sign * d, prominence=prominence * amp)
+        found += [int(p) for p in peaks if sign * d[p] < level * amp]
+    return np.array(sorted(found), np.int64)
+
+
+def _bounce_steps(frames: np.ndarray, bounces: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether a bounce lies between sample k - 1 and sample k of ``frames``."""
+    step = np.zeros(len(frames), bool)
+    if len(bounces) and len(frames) > 1:
+        k = np.searchsorted(frames, bounces, side="right")   # first sample after each bounce
+        step[k[(k > 0) & (k < len(frames))]] = True
+    return step
 
 
 def _second_difference(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -106,7 +185,7 @@ def _limb_differences(s: np.ndarray, group: str) -> np.ndarray:
 
 def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float = 30.0,
                       sigma: float = DEFAULT_SIGMA_DEG, cap: float = DEFAULT_CAP,
-                      switch_cost: float | None = None) -> np.ndarray:
+                      switch_cost: float | None = None, bounce_cost: float = BOUNCE_COST) -> np.ndarray:
     """Per frame, whether ``group``'s labels must be exchanged for the smoothest motion (Viterbi).
 
     Only the left-minus-right difference of each limb angle changes under the
@@ -118,7 +197,8 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     Samples are taken every ``round(fps / 30)`` frames (one Viterbi per phase), so
     that a bounce of the limbs stands above the estimates' frame-to-frame noise at
     any frame rate. Frames without an estimate (NaN) are skipped: the second
-    difference spans them.
+    difference spans them. For the legs, keeping the labels across a bounce
+    (:func:`leg_bounces`) costs ``bounce_cost`` more.
 
     Parameters
     ----------
@@ -132,6 +212,8 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
     sigma, cap : float
     switch_cost : float, optional
         Default ``SWITCH_COST[group]``.
+    bounce_cost : float
+        0: bounces are not looked for.
 
     Returns
     -------
@@ -139,16 +221,27 @@ def consistent_labels(states: np.ndarray, group: str, fixed: int = 2, fps: float
         True where the frame's ``group`` labels should be exchanged.
     """
     s = np.asarray(states, float)
-    out = np.zeros(len(s), bool)
     switch_cost = SWITCH_COST[group] if switch_cost is None else float(switch_cost)
-    diff = _limb_differences(s, group)
-    switch = switch_cost * (1.0 - np.eye(2))
-    for frames, h, fixed_k in _phases(s, fps, fixed):
-        unary = np.zeros((len(frames), 2))
-        unary[fixed_k, 1] = np.inf                                          # fixed: as given
-        out[frames] = _viterbi(_triple_costs(diff[frames], frames.astype(float) / h, sigma, cap),
-                               unary, switch) == 1
-    return out
+
+    def decide(x, bounces):
+        out = np.zeros(len(x), bool)
+        diff = _limb_differences(x, group)
+        for frames, h, fixed_k in _phases(x, fps, fixed):
+            unary = np.zeros((len(frames), 2))
+            unary[fixed_k, 1] = np.inf                                      # fixed: as given
+            steps = (switch_cost * (1.0 - np.eye(2))
+                     + bounce_cost * _bounce_steps(frames, bounces)[:, None, None] * np.eye(2))
+            out[frames] = _viterbi(_triple_costs(diff[frames], frames.astype(float) / h, sigma, cap),
+                                   unary, steps) == 1
+        return out
+
+    flip = decide(s, ())
+    if group == "legs" and bounce_cost > 0.0:
+        x = relabel_track(s, flip)
+        bounces = leg_bounces(x, fps)
+        if len(bounces):
+            flip ^= decide(x, bounces)
+    return flip
 
 
 def _phases(s: np.ndarray, fps: float, fixed: int):
@@ -168,15 +261,17 @@ def _viterbi(trip: np.ndarray, unary: np.ndarray, switch: np.ndarray) -> np.ndar
     """The sequence of states (K,) of least total cost, second order (Viterbi over pairs of states).
 
     ``trip[k - 2, a, b, c]`` costs states a, b, c at samples k-2, k-1, k; ``unary[k, c]`` state c at
-    sample k (inf: not allowed); ``switch[b, c]`` a step from b to c. Ties go to the lower state.
+    sample k (inf: not allowed); ``switch[b, c]`` a step from b to c, or ``switch[k, b, c]`` the step
+    from sample k - 1 to sample k. Ties go to the lower state.
     """
     n, m = unary.shape
-    cost = unary[0][:, None] + unary[1][None, :] + switch           # cost[a, b]: samples k-2, k-1
+    switch = np.broadcast_to(switch, (n, m, m))
+    cost = unary[0][:, None] + unary[1][None, :] + switch[1]        # cost[a, b]: samples k-2, k-1
     back = np.zeros((n, m, m), np.int64)
     for k in range(2, n):
         total = cost[:, :, None] + trip[k - 2]                       # (a, b, c)
         back[k] = np.argmin(total, axis=0)
-        cost = np.min(total, axis=0) + switch + unary[k][None, :]
+        cost = np.min(total, axis=0) + switch[k] + unary[k][None, :]
     b, c = np.unravel_index(int(np.argmin(cost)), cost.shape)
     states = np.zeros(n, np.int64)
     states[-1], states[-2] = c, b
@@ -204,7 +299,8 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
                  sigma: float = DEFAULT_SIGMA_DEG, cap: float = DEFAULT_CAP,
                  legs_switch: float = JOINT_SWITCH_COST, arm_weight: float = JOINT_ARM_WEIGHT,
                  arms_switch: float = JOINT_SWITCH_COST,
-                 coupling_scale: float = COUPLING_SCALE_DEG2) -> tuple[np.ndarray, np.ndarray]:
+                 coupling_scale: float = COUPLING_SCALE_DEG2,
+                 bounce_cost: float = BOUNCE_COST) -> tuple[np.ndarray, np.ndarray]:
     """Per frame, whether the legs' and the arms' labels must be exchanged, decided together (Viterbi).
 
     The legs-only decision (:func:`consistent_labels`) cannot tell a bounce of the legs
@@ -217,7 +313,8 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
     the coupling cost ``max(0, a g) / coupling_scale`` of a frame whose arms swing
     with the legs (a, g: the left-minus-right upper-arm and thigh angles after both
     labellings; near a crossing of either pair it vanishes) and the switch costs of
-    each group. Samples every ``round(fps / 30)`` frames, one Viterbi
+    each group; keeping the legs' labels across a bounce (:func:`leg_bounces`)
+    costs ``bounce_cost``. Samples every ``round(fps / 30)`` frames, one Viterbi
     per phase; the coupling of a phase's sample stands for its ``h`` frames.
 
     Parameters
@@ -234,6 +331,8 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
         Weight of the arms' smoothness cost against the legs'.
     coupling_scale : float
         Degrees squared.
+    bounce_cost : float
+        0: bounces are not looked for.
 
     Returns
     -------
@@ -241,6 +340,21 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
         True where the frame's labels of that group should be exchanged.
     """
     s = np.asarray(states, float)
+    args = (fixed, fps, sigma, cap, legs_switch, arm_weight, arms_switch, coupling_scale)
+    legs, arms = _joint_pass(s, *args)
+    if bounce_cost > 0.0:
+        # Bounces the smoothness decision left (a jump it undid may look like one before it).
+        x = relabel_track(s, legs, arms)
+        bounces = leg_bounces(x, fps)
+        if len(bounces):
+            legs2, arms2 = _joint_pass(x, *args, bounces=bounces, bounce_cost=bounce_cost)
+            legs, arms = legs ^ legs2, arms ^ arms2
+    return legs, arms
+
+
+def _joint_pass(s, fixed, fps, sigma, cap, legs_switch, arm_weight, arms_switch, coupling_scale,
+                bounces=(), bounce_cost=0.0):
+    """One Viterbi of :func:`joint_labels` (keeping the legs' labels across ``bounces`` costs ``bounce_cost``)."""
     n = len(s)
     legs_out, arms_out = np.zeros(n, bool), np.zeros(n, bool)
     dl, da = _limb_differences(s, "legs"), _limb_differences(s, "arms")
@@ -251,6 +365,7 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
     parity = np.where((q_legs + q_arms) % 2 == 0, 1.0, -1.0)
     switch = (legs_switch * (q_legs[:, None] != q_legs[None, :])
               + arms_switch * (q_arms[:, None] != q_arms[None, :]))          # (4 from, 4 to)
+    keep_legs = (q_legs[:, None] == q_legs[None, :]).astype(float)
     for frames, h, fixed_k in _phases(s, fps, fixed):
         t, dl_p, da_p = frames.astype(float) / h, dl[frames], da[frames]
         unary = h * np.maximum(parity[None, :] * p[frames, None], 0.0)      # (K, 4)
@@ -259,6 +374,7 @@ def joint_labels(states: np.ndarray, fixed: int = 2, fps: float = 30.0,
         # trip[k - 2, a, b, c]: the smoothness cost of the pair states a, b, c of samples k-2, k-1, k.
         trip = (lc[:, q_legs[:, None, None], q_legs[None, :, None], q_legs[None, None, :]]
                 + arm_weight * ac[:, q_arms[:, None, None], q_arms[None, :, None], q_arms[None, None, :]])
-        lab = _viterbi(trip, unary, switch)
+        steps = switch + bounce_cost * _bounce_steps(frames, bounces)[:, None, None] * keep_legs
+        lab = _viterbi(trip, unary, steps)
         legs_out[frames], arms_out[frames] = q_legs[lab] == 1, q_arms[lab] == 1
     return legs_out, arms_out
