@@ -90,10 +90,10 @@ def label_variants(state: np.ndarray) -> np.ndarray:
 # A walker's left-minus-right thigh angle swings between its extremes: over the true side-view
 # tracks of the 42 CMU walks of ../shared and 8 gait-model walks (bench.labels.true_tracks, 200
 # frames), with 0, 1.5 or 3 deg of noise per angle, every turn of the smoothed difference with a
-# prominence of half its amplitude A (the 90th percentile of |difference|) lies at 0.79 A or more
-# beyond zero. A turn below BOUNCE_LEVEL x A is the legs bouncing off each other; keeping the labels
-# across it costs BOUNCE_COST (twice a change of labels: the decision exchanges them there unless
-# the rest of the track strongly disagrees).
+# prominence of half its amplitude A (the 90th percentile of |difference|), 927 turns, lies 0.73 A or
+# more beyond zero. A turn below BOUNCE_LEVEL x A is the legs bouncing off each other; keeping the
+# labels across it costs BOUNCE_COST, more than changing both groups' labels there and the capped
+# smoothness costs around it (docs/tracking.md, "Bounces").
 BOUNCE_LEVEL = 0.35
 BOUNCE_PROMINENCE = 0.5
 BOUNCE_SMOOTH_S = 1.0 / 30.0

@@ -38,8 +38,9 @@ The left/right labels (docs/tracking.md, "Labels") are kept by three named steps
   from the last estimates) prefers (:func:`_continuous_labels`);
 - **track-level labels** after the last frame: a Viterbi decision over the legs' and
   the arms' labels together for the whole track (:func:`.labels.joint_labels`; the
-  legs' alone, :func:`.labels.consistent_labels`, for the cardboard model); frames it
-  exchanged are ``relabel`` and listed in ``TrackResult.labels``.
+  legs' alone, :func:`.labels.consistent_labels`, for the cardboard model), decided
+  again where the legs bounced (met and parted on the same side, :func:`.labels.leg_bounces`);
+  frames it exchanged are ``relabel`` and listed in ``TrackResult.labels``.
 
 The local priors are Huber-robust (``robust_k``): learned from other people, they
 must not overrule a pose the silhouette clearly supports.
