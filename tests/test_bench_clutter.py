@@ -46,10 +46,13 @@ def test_score_counts_statuses_and_takes_the_better_labelling(tmp_path, render):
     assert (r["frames"], r["lost"], r["reinit"], r["coast"]) == (6, 1, 1, 1)
     assert r["lost_or_reinit"] == pytest.approx(2 / 6)
     assert r["jae_deg"] == pytest.approx(0.0, abs=1e-3) and r["best_labelling_deg"] == pytest.approx(0.0, abs=1e-3)
+    assert r["frames_exchanged"] == 0.0
     # The whole track with left and right exchanged: wrong as labelled, exact with the other labelling.
     _write_track(tmp_path / "swapped", relabel(angles, legs=True, arms=True), joints, ["ok"] * N)
     r = clutter.score(case, tmp_path / "swapped")
     assert r["jae_deg"] > 2.0 and r["best_labelling_deg"] == pytest.approx(0.0, abs=1e-3)
+    # A walker's left and right limbs are apart in most frames: those count as exchanged.
+    assert r["frames_exchanged"] > 0.5
 
 
 def test_figure_puts_overlay_frames_above_their_masks(tmp_path, render):

@@ -38,7 +38,7 @@ def write_case(d: Path, seed: int, shadow: bool = False) -> None:
 
 
 def score(case_dir: Path, out: Path) -> dict:
-    """Fraction of frames lost or reinit, and the error as labelled and with the better labelling.
+    """Fraction of frames lost or reinit, and the error as labelled, with the better labelling and the frames exchanged.
 
     The truth joints are in the video's own (right-to-left) pixels, as the track's poses are,
     so their angles compare directly (no mirroring here).
@@ -54,7 +54,8 @@ def score(case_dir: Path, out: Path) -> dict:
     le = label_errors(t.angles[2:], angles_from_joints(truth["joints"])[0][2:])
     return {"frames": int(len(status)), "coast": int((status == "coast").sum()), "lost": int((status == "lost").sum()),
             "reinit": int((status == "reinit").sum()), "lost_or_reinit": float(bad.mean()),
-            "jae_deg": le.jae_deg, "best_labelling_deg": le.jae_relabelled_deg}
+            "jae_deg": le.jae_deg, "best_labelling_deg": le.jae_relabelled_deg,
+            "frames_exchanged": le.frames_exchanged}
 
 
 def segmentation(case_dir: Path, method: str = "median", shadows: bool = True) -> dict:
@@ -204,7 +205,8 @@ def _run(a) -> int:
           f"{a.case.name}: {r['lost']} lost, {r['reinit']} reinit of {r['frames']} frames "
           f"({100 * r['lost_or_reinit']:.1f} %), {r['coast']} coast; "
           f"joint angle error {r['jae_deg']:.2f} deg as labelled, "
-          f"{r['best_labelling_deg']:.2f} deg with the better labelling")
+          f"{r['best_labelling_deg']:.2f} deg with the better labelling, "
+          f"{100 * r['frames_exchanged']:.0f} % of frames exchanged")
     return 0
 
 
