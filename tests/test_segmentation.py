@@ -252,6 +252,53 @@ def test_striped_clothes_on_a_flat_patch_of_their_colour_are_found_by_texture():
     assert BackgroundSegmenter(bg).raw(img)[person].mean() < 0.1    # no palette yet: colour only
 
 
+def test_unobservable_pixels_are_the_background_of_the_persons_colours():
+    """A flat figure (two colours) crossing a patch of its shirt's colour: the colour cue misses the
+    shirt there, and exactly the patch's pixels outside the mask are unobservable; the grey background,
+    of no colour the person wears, is not."""
+    rng = np.random.default_rng(2)
+    shirt, trousers = (40, 140, 220), (140, 60, 40)
+    bg = np.full((100, 200, 3), 128, np.uint8)
+    bg[10:50, 60:140] = shirt                   # a poster of the shirt's colour
+    yy, xx = np.mgrid[0:100, 0:200]
+
+    def frame(x0):
+        img = bg.astype(float) + rng.normal(0, 2, bg.shape)
+        top = (yy >= 15) & (yy < 55) & (xx >= x0) & (xx < x0 + 20)
+        legs = (yy >= 55) & (yy < 95) & (xx >= x0) & (xx < x0 + 20)
+        img[top], img[legs] = shirt, trousers
+        return np.clip(img, 0, 255).astype(np.uint8), top
+
+    seg = BackgroundSegmenter(bg, texture=False)
+    for x0 in (160, 150):                       # over the grey first: the palette learns both colours
+        img, top = frame(x0)
+        mask, hidden = seg.observe(img)
+        assert mask[top].mean() > 0.95 and not hidden[:, 150:].any()
+    img, top = frame(90)                        # the shirt over the poster
+    mask, hidden = seg.observe(img)
+    poster = np.zeros(bg.shape[:2], bool)
+    poster[10:50, 60:140] = True
+    assert mask[top & poster].mean() < 0.05     # the colour cue cannot see it ...
+    np.testing.assert_array_equal(hidden > 0, poster & (mask == 0))   # ... and says so, there only
+    assert hidden.dtype == np.uint8 and set(np.unique(hidden)) <= {0, 1}
+
+
+def test_observed_silhouettes_pair_each_mask_with_its_unobservable_pixels(scene):
+    from pftrack.io.silhouettes import observed_silhouettes
+
+    frames = scene[0][:6]
+    kind, pairs = observed_silhouettes(frames, "median")
+    pairs = list(pairs)
+    assert kind == "background" and len(pairs) == 6
+    masks = list(silhouettes(frames, "median")[1])
+    for (m, u), want in zip(pairs, masks):
+        np.testing.assert_array_equal(m, want)              # the masks are silhouettes' own
+        assert u.shape == m.shape and not (u.astype(bool) & m.astype(bool)).any()
+    for method in ("mog2", "binary"):
+        src = frames if method == "mog2" else [np.where(m[..., None] > 0, 255, 0).astype(np.uint8) for m in masks]
+        assert all(u is None for _, u in observed_silhouettes(src, method)[1])
+
+
 if __name__ == "__main__":
     # The figures quoted above and in docs/video_tracking.md: `python tests/test_segmentation.py`.
     for label, shadow in (("plain", False), ("shadow", True)):

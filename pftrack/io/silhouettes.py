@@ -387,6 +387,7 @@ class BackgroundSegmenter:
         self._background_bins = colour_bins(background)
         self._palette: np.ndarray | None = None
         self._erode = np.ones((TEXTURE_WINDOW, TEXTURE_WINDOW), np.uint8)
+        self._worn: np.ndarray | None = None          # the last frame's background pixels of a worn colour bin
 
     def raw(self, img: np.ndarray) -> np.ndarray:
         """The thresholded difference to the background scaled to the frame's light, before the clean-up."""
@@ -396,13 +397,14 @@ class BackgroundSegmenter:
         fg = (d > max(self.min_threshold, self.k * noise)).astype(np.uint8)
         if self.shadows:
             fg &= 1 - shadow_pixels(img, self.background, gain)
+        coloured = self._person_coloured(img, fg)
         if self.texture is None:
             return fg
         dt = np.abs(local_contrast(img) - float(np.mean(gain)) * self.texture)
         tex = (dt > float(np.median(dt)) + TEXTURE_MARGIN).astype(np.uint8)
         # Only where the background has a colour the person wears: elsewhere the colour cue decides,
         # and the texture cue's band along every edge would fill the gaps between thin limbs.
-        tex &= self._person_coloured(img, fg)
+        tex &= coloured
         return fg | cv2.erode(tex, self._erode)
 
     def _person_coloured(self, img: np.ndarray, fg: np.ndarray) -> np.ndarray:
@@ -411,11 +413,25 @@ class BackgroundSegmenter:
         seen = np.bincount(colour_bins(img)[fg > 0], minlength=COLOUR_BINS ** channels).astype(float)
         self._palette = seen if self._palette is None else PALETTE_DECAY * self._palette + seen
         total = self._palette.sum()
-        worn = (self._palette >= COLOUR_SHARE * total) & (total > 0)
-        return grow_bins(worn.astype(np.uint8), channels)[self._background_bins]
+        worn = ((self._palette >= COLOUR_SHARE * total) & (total > 0)).astype(np.uint8)
+        self._worn = worn[self._background_bins]
+        return grow_bins(worn, channels)[self._background_bins]
 
     def __call__(self, img: np.ndarray) -> np.ndarray:
         return self.clean(self.raw(img))
+
+    def observe(self, img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The frame's mask and its **unobservable** pixels, both (H, W) uint8 0/1.
+
+        Unobservable: outside the mask, where the background's colour is in a bin of the person's
+        palette (not the neighbouring shades the texture cue also takes: on the cluttered scenes
+        those add pixels along the person's outline in frames without any camouflage). Had the
+        person been there in that colour, the colour cue could not have seen it (a shirt crossing a
+        poster of its colour), so those pixels say nothing about where the person is not
+        (:func:`pftrack.track.tracker.fill_unobservable`).
+        """
+        mask = self(img)
+        return mask, self._worn & (mask == 0)
 
 
 class SubtractorSegmenter:
@@ -505,12 +521,38 @@ def silhouettes(source, method: str = "auto", n_background: int = 25,
     masks : iterator of (H, W) uint8 0/1 arrays
         Streamed, one per frame.
     """
+    if vote:
+        kind, masks = _segmented(source, method, n_background, progress, shadows, observe=False)
+        return kind, voted(masks) if kind == "background" else masks
+    kind, pairs = observed_silhouettes(source, method, n_background, progress, shadows)
+    return kind, (m for m, _ in pairs)
+
+
+def observed_silhouettes(source, method: str = "auto", n_background: int = 25,
+                         progress: Progress | None = None,
+                         shadows: bool = True) -> tuple[str, Iterator[tuple[np.ndarray, np.ndarray | None]]]:
+    """:func:`silhouettes`, each mask with its unobservable pixels (:meth:`BackgroundSegmenter.observe`).
+
+    Returns
+    -------
+    kind : str
+        ``binary`` or ``background``.
+    pairs : iterator of (mask, unobservable)
+        ``unobservable`` is a (H, W) uint8 0/1 array for the ``median`` model, None for the
+        others (binary frames, OpenCV's subtractors: no palette of the person's colours).
+    """
+    return _segmented(source, method, n_background, progress, shadows, observe=True)
+
+
+def _segmented(source, method, n_background, progress, shadows, observe: bool):
     method = resolve_method(source, method)
     if method == "binary":
-        return "binary", (binarize(img) for img in source)
+        masks = (binarize(img) for img in source)
+        return "binary", ((m, None) for m in masks) if observe else masks
     picked = sample_frames(source, len(source), n_background, progress)
     bg = np.median(np.stack(picked), axis=0).astype(np.uint8)
-    seg = (BackgroundSegmenter(bg, shadows=shadows) if method == "median"
-           else SubtractorSegmenter(method, picked, bg))
-    masks = (seg(img) for img in source)
-    return "background", voted(masks) if vote else masks
+    if method == "median":
+        seg = BackgroundSegmenter(bg, shadows=shadows)
+        return "background", (seg.observe(img) for img in source) if observe else (seg(img) for img in source)
+    seg = SubtractorSegmenter(method, picked, bg)
+    return "background", ((seg(img), None) for img in source) if observe else (seg(img) for img in source)

@@ -48,6 +48,7 @@ must not overrule a pose the silhouette clearly supports.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field, replace
@@ -213,6 +214,10 @@ class TrackerSettings:
     # An incomplete start (frame 0 smaller than coast_area / coast_height of the first seconds' whole
     # silhouettes) is tracked again backward from this many frames past its end (track.rewind); 0: never.
     rewind: int = 10
+    # Where the segmentation says a pixel could not have shown the person (the background has a colour
+    # the person wears, Tracker.track's ``unobservable``), E_lik takes the body posed at the frame's
+    # start (the prediction) as seen there (fill_unobservable); False: those pixels count as background.
+    fill_unobservable: bool = True
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -266,6 +271,8 @@ class TrackResult:
         track-level decision exchanged (their ``ok`` status becomes ``relabel``);
         ``start_repairs``, the limbs of the start poses that were repaired;
         ``rewound``, the frames of an incomplete start tracked again backward.
+    filled_frames : list of int
+        Frames whose E_lik saw the prediction in unobservable pixels (:func:`fill_unobservable`).
     """
 
     states: np.ndarray
@@ -276,6 +283,7 @@ class TrackResult:
     joints: np.ndarray
     settings: dict = field(default_factory=dict)
     labels: dict = field(default_factory=dict)
+    filled_frames: list[int] = field(default_factory=list)   # frames whose unobservable pixels were filled
 
     def to_table(self, fps: float) -> PoseTable:
         """The track as a :class:`~pftrack.posesio.PoseTable` (for ``poses.csv``)."""
@@ -286,20 +294,35 @@ class TrackResult:
 
 
 class _HeldMasks:
-    """Frames kept bit-packed for the passes of the restarts (one bit per pixel, not one byte)."""
+    """Frames kept bit-packed for the passes of the restarts (one bit per pixel, not one byte).
 
-    def __init__(self, masks: Iterable[np.ndarray]):
-        self._frames = []
-        for m in masks:
-            m = np.asarray(m)
-            self._frames.append((np.packbits(m != 0), m.shape))
+    ``n``: hold at most this many (the unobservable pixels of ``n`` held masks); a None frame stays None.
+    """
+
+    def __init__(self, masks: Iterable[np.ndarray | None], n: int | None = None):
+        self._frames = [_pack(m) for m in (masks if n is None else itertools.islice(masks, n))]
 
     def __len__(self) -> int:
         return len(self._frames)
 
     def __iter__(self):
-        for bits, shape in self._frames:
-            yield np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape)
+        return map(_unpack, self._frames)
+
+
+def _pack(mask: np.ndarray | None):
+    """(bits, shape) of a mask's non-zero pixels, or None."""
+    if mask is None:
+        return None
+    m = np.asarray(mask)
+    return np.packbits(m != 0), m.shape
+
+
+def _unpack(packed) -> np.ndarray | None:
+    """The 0/1 uint8 mask of :func:`_pack`'s (bits, shape), or None."""
+    if packed is None:
+        return None
+    bits, shape = packed
+    return np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape)
 
 
 def center_of_mass(mask: np.ndarray) -> np.ndarray | None:
@@ -467,7 +490,8 @@ class Tracker:
 
     def track(self, masks: Iterable[np.ndarray], init_states: Sequence[np.ndarray],
               progress: Callable[[int], None] | None = None,
-              inspect: Callable | None = None) -> TrackResult:
+              inspect: Callable | None = None,
+              unobservable: Iterable[np.ndarray | None] | None = None) -> TrackResult:
         """Track a sequence of binary silhouettes, starting from the poses of its first two frames.
 
         With ``settings.restarts`` K > 1 the frames are held (bit-packed) and tracked K times with the
@@ -485,24 +509,32 @@ class Tracker:
         inspect : callable, optional
             Called as ``inspect(t, objective, x0, estimate)`` after each searched frame
             (for diagnostics and the weight tuning).
+        unobservable : iterable of (H, W) arrays or None, optional
+            Per frame, in step with ``masks`` (each read after its mask), the pixels outside the
+            silhouette that could not have shown the person (``io.silhouettes.BackgroundSegmenter.observe``;
+            None for a frame without them). With ``settings.fill_unobservable`` E_lik sees the body
+            posed at the frame's start there (:func:`fill_unobservable`).
         """
         init = np.asarray(init_states, float)
         if init.shape != (2, N_DOF) or not np.isfinite(init).all():
             raise PftrackError("tracking starts from the finite 16-DOF states of the first two frames")
+        if not self.settings.fill_unobservable:
+            unobservable = None
         if self.settings.restarts == 1:
-            return self._track_once(masks, init, self.seed, progress, inspect)
-        return self._track_restarts(masks, init, progress, inspect)
+            return self._track_once(masks, init, self.seed, progress, inspect, unobservable)
+        return self._track_restarts(masks, init, progress, inspect, unobservable)
 
-    def _track_restarts(self, masks, init, progress, inspect) -> TrackResult:
+    def _track_restarts(self, masks, init, progress, inspect, unobservable=None) -> TrackResult:
         """``settings.restarts`` tracks (seeds ``seed``, ``seed + 1``, ...) combined by :func:`combine_tracks`."""
         k = self.settings.restarts
         held = _HeldMasks(masks)             # every pass reads the frames again
+        held_u = _HeldMasks(unobservable, len(held)) if unobservable is not None else None
         n = len(held)
         runs = []
         for r in range(k):
             # The bar advances over the K passes together: frame t of pass r is (r n + t + 1) / K frames done.
             step = (lambda t, r=r: progress((r * n + t + 1) // k - 1)) if progress else None
-            runs.append(self._track_once(held, init, self.seed + r, step, inspect if r == 0 else None))
+            runs.append(self._track_once(held, init, self.seed + r, step, inspect if r == 0 else None, held_u))
         c = combine_tracks([x.states for x in runs], [x.spread for x in runs], [x.energy for x in runs])
         ref = runs[c.reference]
         joints = np.full((n, 15, 2), np.nan)
@@ -513,9 +545,10 @@ class Tracker:
                                                   "reference_seed": self.seed + c.reference,
                                                   "frames_aligned": c.exchanged}}
         return TrackResult(c.states, c.spread, c.energy, list(ref.status), np.sum([x.seconds for x in runs], axis=0),
-                           joints, settings=dict(ref.settings) | {"seed": self.seed}, labels=labels)
+                           joints, settings=dict(ref.settings) | {"seed": self.seed}, labels=labels,
+                           filled_frames=ref.filled_frames)
 
-    def _track_once(self, masks, init: np.ndarray, seed: int, progress, inspect) -> TrackResult:
+    def _track_once(self, masks, init: np.ndarray, seed: int, progress, inspect, unobservable=None) -> TrackResult:
         """One track of the sequence with the generator seeded by ``seed`` (see :meth:`track`)."""
         s = self.settings
         rng = np.random.default_rng(seed)
@@ -533,12 +566,17 @@ class Tracker:
         # The first seconds' frames, bit-packed, and their sizes, for rewinding an incomplete start.
         hold = int(round(REWIND_HOLD_S * float(self.db.fps))) if s.rewind > 0 else 0
         head: list[tuple[np.ndarray, tuple]] = []
+        head_unobservable: list[tuple[np.ndarray, tuple] | None] = []
         head_sizes: list[tuple[float, float]] = []
+        unobservable = iter(unobservable) if unobservable is not None else None
+        filled: list[int] = []
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
+            hidden = next(unobservable, None) if unobservable is not None else None
             if t < hold:
-                head.append((np.packbits(mask != 0), mask.shape))
+                head.append(_pack(mask))
+                head_unobservable.append(_pack(hidden))
                 head_sizes.append((np.nan, np.nan))
             # One pass over the mask for its centroid, feature and size (pftrack._mask_kernels).
             counts = mask_counts(mask) if mask.ndim == 2 else None
@@ -582,7 +620,10 @@ class Tracker:
                 x0[:N_JOINT_ANGLES] = prediction
                 x0[N_JOINT_ANGLES:N_BONES] = x1[N_JOINT_ANGLES:N_BONES]
                 x0[N_BONES:] = x1[N_BONES:] + (com - prev_mask_com if prev_mask_com is not None else 0.0)
-                lik = self.scorer_factory(mask, self.body)
+                seen = fill_unobservable(mask, hidden, self.body, x0)
+                if seen is not mask:
+                    filled.append(t)
+                lik = self.scorer_factory(seen, self.body)
                 obj = Objective(lik, prior, model_t, x1[:N_JOINT_ANGLES], x2[:N_JOINT_ANGLES], s.weights,
                                 robust_k=s.robust_k or None)
                 x, e, spread, degenerate = self._search(obj, x0, model_t, rng)
@@ -631,7 +672,8 @@ class Tracker:
                 progress(t)
         if not states:
             raise PftrackError("no frames to track")
-        rewound = self._rewind(head, head_sizes, states, spreads, energies, status, seconds, seed) if head else []
+        rewound = (self._rewind(head, head_unobservable, head_sizes, states, spreads, energies, status, seconds, seed)
+                   if head else [])
         S, spread = np.array(states), np.array(spreads)
         relabelled = {}
         if s.relabel:
@@ -642,17 +684,19 @@ class Tracker:
             joints[good] = self.body.joints(S[good])
         return TrackResult(S, spread, np.array(energies), status, np.array(seconds),
                            joints, settings=asdict(s) | {"seed": seed},
-                           labels={"relabelled": relabelled, "start_repairs": repairs, "rewound": rewound})
+                           labels={"relabelled": relabelled, "start_repairs": repairs, "rewound": rewound},
+                           filled_frames=filled)
 
-    def _rewind(self, head, head_sizes, states, spreads, energies, status, seconds, seed) -> list[int]:
+    def _rewind(self, head, head_unobservable, head_sizes, states, spreads, energies, status, seconds,
+                seed) -> list[int]:
         """Track an incomplete start again backward (:mod:`.rewind`), in place; the frames replaced."""
         s = self.settings
         k = incomplete_start(head_sizes, s.coast_area, s.coast_height)
         end = k + s.rewind
         if k == 0 or end >= len(head) or status[end] != "ok" or status[end - 1] != "ok":
             return []
-        masks = (np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape) for bits, shape in head[end::-1])
-        back = self._backward()._track_once(masks, np.stack([states[end], states[end - 1]]), seed, None, None)
+        back = self._backward()._track_once(map(_unpack, head[end::-1]), np.stack([states[end], states[end - 1]]),
+                                            seed, None, None, map(_unpack, head_unobservable[end::-1]))
         for t in range(end - 1):
             seconds[t] += back.seconds[end - t]
         return splice_backward({"states": states, "spreads": spreads, "energies": energies, "status": status},
@@ -686,6 +730,34 @@ class Tracker:
         obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights,
                         robust_k=s.robust_k or None)
         return self._search(obj, start, None, rng)
+
+
+def fill_unobservable(mask: np.ndarray, unobservable: np.ndarray | None, body, state: np.ndarray) -> np.ndarray:
+    """The silhouette E_lik sees: ``mask`` with the unobservable pixels that the body posed at ``state`` covers.
+
+    A pixel the segmentation could not have seen the person in (the background there has a colour
+    the person wears) is no evidence that the person is not there; counted as background, it pushes
+    a limb crossing a patch of its colour out of it (a cluttered scene's arms stopped swinging over a
+    rectangle of the shirt's colour). Filled with the body posed at the frame's start (the prediction),
+    it leaves those parts to the priors and the dynamics, as coasting does for the whole frame.
+
+    Returns ``mask`` itself when nothing is filled (``unobservable`` None, the pose invalid, or no
+    unobservable pixel under it), else a copy with those pixels set to 1.
+    """
+    from ..body.score import polygons
+    from ..likelihood import rasterize
+
+    if unobservable is None:
+        return mask
+    polys = polygons(body, np.asarray(state, float)[None])[0]
+    if not np.isfinite(polys).all():
+        return mask
+    add = (rasterize(polys, mask.shape) != 0) & (np.asarray(unobservable) != 0) & (mask == 0)
+    if not add.any():
+        return mask
+    out = np.array(mask, copy=True)
+    out[add] = 1
+    return out
 
 
 def mask_size(mask: np.ndarray, body, state: np.ndarray, counts=None) -> tuple[float, float]:

@@ -77,7 +77,8 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     t1 = time.perf_counter()
     stream = saving_masks(masks, out_dir / "masks") if opts.save_masks else iter(masks)
     bar = progress.bar(f"{name}: tracking", len(source))
-    result = run_tracker(frame.masks(stream), start.states, db, body, settings, opts.seed, bar)
+    hidden = frame.masks(masks.unobservable) if masks.unobservable is not None else None
+    result = run_tracker(frame.masks(stream), start.states, db, body, settings, opts.seed, bar, hidden)
     bar.close()
     t2 = time.perf_counter()
     for line in masks.person.warnings() if warn else ():

@@ -38,6 +38,8 @@ def track_record(result, settings, seed: int, fps: float, body, db, setup_s: flo
                              | dict(sorted(counts.items())),
         # Every change of left/right labels the tracker made (docs/tracking.md, "Labels").
         "labels": result.labels or {"relabelled": {}, "start_repairs": []},
+        # Frames whose likelihood took the prediction where the background has the person's colours.
+        "unobservable_filled_frames": list(getattr(result, "filled_frames", [])),
         "seconds": {"setup": round(setup_s, 4), "tracking": round(tracking_s, 4),
                     "per_frame_mean": round(float(np.mean(result.seconds)), 5)},
         "frame_seconds": [round(float(s), 5) for s in result.seconds],

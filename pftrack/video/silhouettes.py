@@ -9,6 +9,7 @@ rest stay a lazy stream so a long video is never held in memory.
 
 from __future__ import annotations
 
+import collections
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..errors import PftrackError
 from ..io.frames import PersonCheck, list_frame_files
-from ..io.silhouettes import binarize, resolve_method, silhouettes
+from ..io.silhouettes import binarize, observed_silhouettes, resolve_method
 from ..io.sources import FolderSource
 from ..progress import DISABLED, Progress
 from .normalise import DIRECTION_FRAMES
@@ -42,6 +43,9 @@ class Silhouettes:
     head: list[np.ndarray]          # the first DIRECTION_FRAMES masks
     ahead: list[np.ndarray]         # the next ones, up to BODY_SECONDS in all (the body's size)
     rest: Iterator[np.ndarray]      # the others, lazily
+    # Each mask's unobservable pixels in step with the masks (io.silhouettes.BackgroundSegmenter.observe),
+    # or None (given masks, binary frames, OpenCV's subtractors).
+    unobservable: Iterator[np.ndarray] | None = None
 
     def __iter__(self) -> Iterator[np.ndarray]:
         """All masks in order (the rest can be iterated once)."""
@@ -87,14 +91,16 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
         The masks folder does not match the frames, or frame 0 or 1 shows no person.
     """
     progress = progress or DISABLED
+    unobservable = None
     if opts.masks:
         kind, bg_model, masks = "masks", None, _given_masks(name, source, opts.masks, n_inputs)
     else:
         bg_model = resolve_method(source, opts.segmentation)
         bar = progress.bar(f"{name}: {bg_model} background", len(source))
-        kind, masks = silhouettes(source, bg_model, progress=bar)
+        kind, pairs = observed_silhouettes(source, bg_model, progress=bar)
         bar.close()
         bg_model = None if kind == "binary" else bg_model
+        masks, unobservable = _split(pairs) if bg_model == "median" else ((m for m, _ in pairs), None)
     person = PersonCheck()
     masks = map(person, masks)
     head = list(itertools.islice(masks, DIRECTION_FRAMES))
@@ -105,4 +111,23 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
                                "frames 0 and 1 must show the person (tracking starts from their poses)")
     n_body = min(MAX_BODY_FRAMES, int(round(BODY_SECONDS * float(fps))))
     ahead = list(itertools.islice(masks, max(0, n_body - len(head))))
-    return Silhouettes(kind, bg_model, person, head, ahead, masks)
+    return Silhouettes(kind, bg_model, person, head, ahead, masks, unobservable)
+
+
+def _split(pairs) -> tuple[Iterator[np.ndarray], Iterator[np.ndarray]]:
+    """Two streams from one of (mask, unobservable): the masks, and each mask's unobservable pixels
+    once its mask has been read. The masks are read ahead of the tracker (:data:`MAX_BODY_FRAMES`),
+    so the unobservable pixels wait bit-packed."""
+    pending: collections.deque = collections.deque()
+
+    def masks():
+        for m, u in pairs:
+            pending.append((np.packbits(u != 0), u.shape))
+            yield m
+
+    def unobservable():
+        while pending:
+            bits, shape = pending.popleft()
+            yield np.unpackbits(bits, count=int(np.prod(shape))).reshape(shape)
+
+    return masks(), unobservable()

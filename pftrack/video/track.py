@@ -12,15 +12,17 @@ from .normalise import Orientation
 
 
 def run_tracker(masks: Iterable[np.ndarray], states0: np.ndarray, db, body, settings, seed: int,
-                bar: Callable[[int], None] | None = None):
+                bar: Callable[[int], None] | None = None, unobservable: Iterable[np.ndarray] | None = None):
     """Track ``masks`` (as tracked) from ``states0``; returns the tracker's ``TrackResult``.
 
-    ``bar(done)`` is called after each frame.
+    ``bar(done)`` is called after each frame; ``unobservable``: each mask's unobservable pixels, as
+    tracked (``Tracker.track``).
     """
     from ..track.tracker import Tracker
 
     tracker = Tracker(db, body, settings, seed=seed)
-    return tracker.track(masks, states0, progress=(lambda t: bar(t + 1)) if bar is not None else None)
+    return tracker.track(masks, states0, progress=(lambda t: bar(t + 1)) if bar is not None else None,
+                         unobservable=unobservable)
 
 
 def poses_table(result, frame: Orientation, fps: float) -> PoseTable:
