@@ -192,6 +192,7 @@ def cmd_bench_likelihood(args) -> int:
 # -- track -----------------------------------------------------------------------------------
 
 def cmd_track(args) -> int:
+    from .track.overrides import parse_overrides
     from .track.tracker import TrackerSettings, effort_settings
     from .progress import for_cli
     from .video import Interrupted, TrackOptions, track_inputs
@@ -209,6 +210,7 @@ def cmd_track(args) -> int:
         kw["refine_evals"] = args.refine_evals
     if args.restarts is not None:
         kw["restarts"] = args.restarts
+    kw.update(parse_overrides(args.set))
     TrackerSettings(**kw)                                  # refuse bad settings before any input
     opts = TrackOptions(db=args.db, body=args.body, init=args.init, masks=args.masks,
                         save_masks=args.save_masks, overlay=args.overlay, fps=args.fps,
@@ -627,6 +629,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--restarts", type=_positive_int, metavar="K",
                    help="track each input K times (seeds SEED, SEED+1, ...) and write the per-frame mean, each "
                         "track relabelled onto the one of lowest energy; K times the time (default 1)")
+    t.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a TrackerSettings field after the options above (repeat for several), e.g. "
+                        "fill_unobservable=true or \"weights=[60, 1, 0.3]\" (the fields: docs/formats.md, "
+                        "run.json settings)")
     t.add_argument("--subject-in-database", action="store_true",
                    help="--db holds other trials of the person tracked: the tighter static prior chosen "
                         "leave-trial-out (default: the wider one for people the database has never seen)")

@@ -180,7 +180,7 @@ def test_the_frame_after_a_reinitialisation_starts_from_it_at_rest(case, clean):
 # -- the benchmarks' own logic ------------------------------------------------------------------
 
 def test_identity_overrides_are_typed_and_checked():
-    from pftrack.bench.identity import parse_overrides
+    from pftrack.track.overrides import parse_overrides
     from pftrack.errors import PftrackError
 
     o = parse_overrides(["robust_k=0", "relabel=0", "repair_start=1", "region_size=20"])

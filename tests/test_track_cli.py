@@ -239,6 +239,10 @@ def _bad_inputs(case, tmp):
                                              "is a cardboard body model"),
         "thorough optimizer": (track_args(case, out, "--effort", "thorough", "--method", "optimizer"),
                                "--effort thorough sets the partitioned apf search's budget"),
+        "unknown setting": (track_args(case, out, "--set", "no_such_field=1"),
+                            "--set 'no_such_field=1': use NAME=VALUE with a TrackerSettings field"),
+        "mistyped setting": (track_args(case, out, "--set", "particles=many"),
+                             "particles takes a value of type int"),
         "evaluate lengths": (["evaluate", "--pred", tmp / "short.csv", "--truth", case / "truth.csv"],
                              "the prediction has 5 frames and the truth 12"),
         "evaluate missing pred": (["evaluate", "--pred", tmp / "none.csv", "--truth", case / "truth.csv"],
@@ -248,7 +252,8 @@ def _bad_inputs(case, tmp):
 
 BAD = ["missing folder", "no images", "truncated image", "frame sizes differ", "bad db", "missing db",
        "bad body", "bad init", "init with unknown angle", "model kind mismatch",
-       "cardboard file, deformable asked", "thorough optimizer", "evaluate lengths", "evaluate missing pred"]
+       "cardboard file, deformable asked", "thorough optimizer", "unknown setting", "mistyped setting",
+       "evaluate lengths", "evaluate missing pred"]
 
 
 @pytest.mark.parametrize("name", BAD)
@@ -284,6 +289,17 @@ def test_thorough_effort_reaches_the_tracker(case, tmp_path):
     assert (seen["prior_min_std"], seen["prior_min_std_arms"]) == PRIOR_FLOORS["seen"]
     with pytest.raises(PftrackError, match="unknown search effort"):
         effort_settings("fast")
+
+
+def test_set_reaches_the_tracker_after_the_other_options(case, tmp_path):
+    # --set wins over --particles (given by track_args) and takes JSON for sequences.
+    a = track_args(case, tmp_path / "o", "--set", "particles=7", "--set", "weights=[50, 1, 0.5]",
+                   "--set", "fill_unobservable=true")
+    r = run(*a)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "o" / "run.json").read_text())["settings"]
+    assert (s["particles"], s["weights"], s["fill_unobservable"]) == (7, [50, 1, 0.5], True)
+    assert TrackerSettings().fill_unobservable is False
 
 
 def test_cardboard_body_tracks(case, tmp_path):

@@ -83,3 +83,33 @@ def test_a_later_frame_without_a_person_is_emptied_and_reported(tmp_path):
     got = list(s)
     assert not got[5].any() and got[6].any()
     assert s.person.summary() and s.person.warnings()
+
+
+def _poster_walk(d, n=N):
+    """Colour frames: a two-colour figure crossing a poster of its shirt's colour on grey."""
+    rng = np.random.default_rng(3)
+    shirt, trousers = (40, 140, 220), (140, 60, 40)
+    bg = np.full((H, W, 3), 128, np.uint8)
+    bg[5:30, 30:55] = shirt
+    d.mkdir(parents=True)
+    for t in range(n):
+        img = bg.astype(float) + rng.normal(0, 2, bg.shape)
+        x = 4 + 4 * t
+        img[8:30, x:x + 10], img[30:52, x:x + 10] = shirt, trousers
+        assert cv2.imwrite(str(d / f"{t:03d}.png"), np.clip(img, 0, 255).astype(np.uint8))
+    return d
+
+
+def test_unobservable_pixels_stream_in_step_with_the_masks_only_when_asked(tmp_path):
+    from pftrack.io.silhouettes import observed_silhouettes
+
+    src = open_source(_poster_walk(tmp_path / "f"))
+    want = list(observed_silhouettes(src, "median")[1])
+    assert any(u.any() for _, u in want)                    # the poster hides the shirt somewhere
+    s = input_silhouettes("f", src, TrackOptions(), unobservable=True)
+    masks = list(s)                                          # the tracker reads a mask, then its pixels
+    hidden = list(s.unobservable)
+    assert len(masks) == len(hidden) == N
+    for u, (_, w) in zip(hidden, want):
+        np.testing.assert_array_equal(u, w)
+    assert input_silhouettes("f", src, TrackOptions()).unobservable is None

@@ -189,7 +189,7 @@ def run_frame_benchmark(db, mocap: str | None = None, trial: str = "35_10", fram
 
 def main(argv=None) -> int:
     from ..database import MotionDatabase
-    from .identity import parse_overrides
+    from ..track.overrides import parse_overrides
 
     ap = argparse.ArgumentParser(prog="python -m pftrack.bench.frame", description=__doc__.splitlines()[0])
     ap.add_argument("--db", required=True, help="motion database (.npz)")

@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from ..errors import PftrackError
-from .identity import parse_overrides
+from ..track.overrides import parse_overrides
 
 DEFAULT_TRIALS = ("07_01", "07_02", "35_01", "35_10", "39_01", "39_05")
 SHAPE = "holdout_m_broad"

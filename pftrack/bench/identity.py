@@ -19,40 +19,15 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import fields
 
 import numpy as np
 
 from ..errors import PftrackError
+from ..track.overrides import parse_overrides
 
 DEFAULT_CASES = ("07_10:unseen_m_thin_long", "35_03:holdout_m_broad", "39_02:unseen_m_thin_long",
                  "39_07:holdout_m_broad", "07_01:unseen_f_broad", "35_12:unseen_m_thin_long",
                  "39_04:unseen_f_broad", "35_31:unseen_f_broad")
-
-
-def parse_overrides(items) -> dict:
-    """``name=value`` strings -> TrackerSettings overrides, typed like the field's default."""
-    from ..track.tracker import TrackerSettings
-
-    defaults = TrackerSettings()
-    known = {f.name for f in fields(TrackerSettings)}
-    out = {}
-    for item in items or ():
-        name, sep, value = item.partition("=")
-        if not sep or name not in known:
-            raise PftrackError(f"--set {item!r}: use NAME=VALUE with a TrackerSettings field")
-        cur = getattr(defaults, name)
-        try:
-            if cur is None or isinstance(cur, (tuple, list)):
-                # weights, couple_arms, stages: a JSON value ("[60, 1, 0.3]", "null", "true")
-                v = json.loads(value)
-                out[name] = tuple(v) if isinstance(v, list) else v
-            else:
-                out[name] = (value not in ("0", "false", "False")) if isinstance(cur, bool) else type(cur)(value)
-        except ValueError:
-            kind = "a JSON value" if cur is None or isinstance(cur, (tuple, list)) else f"a value of type {type(cur).__name__}"
-            raise PftrackError(f"--set {item!r}: {name} takes {kind}") from None
-    return out
 
 
 def run_identity_benchmark(mocap, db_path: str, cases=DEFAULT_CASES, method: str = "apf",

@@ -155,7 +155,7 @@ def format_seeds(s: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from .identity import parse_overrides
+    from ..track.overrides import parse_overrides
 
     ap = argparse.ArgumentParser(prog="python -m pftrack.bench.seeds", description=__doc__.split("\n\n")[0])
     ap.add_argument("results", help="results.json of a pftrack experiment run made with --db")

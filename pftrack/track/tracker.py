@@ -217,7 +217,9 @@ class TrackerSettings:
     # Where the segmentation says a pixel could not have shown the person (the background has a colour
     # the person wears, Tracker.track's ``unobservable``), E_lik takes the body posed at the frame's
     # start (the prediction) as seen there (fill_unobservable); False: those pixels count as background.
-    fill_unobservable: bool = True
+    # Off: on the cluttered scenes it helped the typical track and hurt some (docs/video_tracking.md,
+    # "Unobservable pixels").
+    fill_unobservable: bool = False
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -752,7 +754,7 @@ def fill_unobservable(mask: np.ndarray, unobservable: np.ndarray | None, body, s
     polys = polygons(body, np.asarray(state, float)[None])[0]
     if not np.isfinite(polys).all():
         return mask
-    add = (rasterize(polys, mask.shape) != 0) & (np.asarray(unobservable) != 0) & (mask == 0)
+    add = (rasterize(polys, mask.shape) != 0) & (np.asarray(unobservable) != 0) & (np.asarray(mask) == 0)
     if not add.any():
         return mask
     out = np.array(mask, copy=True)

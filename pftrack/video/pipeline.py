@@ -59,14 +59,14 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
     db_fps = db.fps if db is not None else None
     fps, fps_source = frame_rate(opts, source, db_fps), frame_rate_source(opts, source, db_fps)
 
-    masks = input_silhouettes(name, source, opts, n_inputs, progress, fps)
+    settings = TrackerSettings(**opts.settings)
+    masks = input_silhouettes(name, source, opts, n_inputs, progress, fps, settings.fill_unobservable)
     kind = input_kind(masks.head, opts.input_kind)
     if warn and (said := unknown_rate_warning(name, kind, fps, fps_source)):
         warn(said)
     body = input_body(body, masks.first_seconds, opts, fps, warn)
     db, db_path = database_at(db, db_path, fps, cache_dir or out_dir / ".cache", warn, progress)
 
-    settings = TrackerSettings(**opts.settings)
     frame, direction_record, start = orient_and_start(masks.head, kind, opts.direction, init, init_path, db,
                                                       body, settings.weights, opts.seed)
     head = [frame.mask(m) for m in masks.head]

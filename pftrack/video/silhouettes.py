@@ -73,7 +73,8 @@ def _given_masks(name: str, source, masks_dir: str, n_inputs: int):
 
 
 def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
-                      progress: Progress | None = None, fps: float = 30.0) -> Silhouettes:
+                      progress: Progress | None = None, fps: float = 30.0,
+                      unobservable: bool = False) -> Silhouettes:
     """The masks of one input (``--masks DIR``, else ``--silhouettes METHOD`` on its frames).
 
     Parameters
@@ -84,6 +85,8 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
     n_inputs : inputs in the batch
     progress : draws a bar while a background model is built
     fps : the input's frame rate (how many masks :data:`BODY_SECONDS` reads ahead)
+    unobservable : also stream each mask's unobservable pixels (``median`` background only;
+        the tracker's ``fill_unobservable``); they wait for the tracker, so only when it reads them
 
     Raises
     ------
@@ -91,7 +94,7 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
         The masks folder does not match the frames, or frame 0 or 1 shows no person.
     """
     progress = progress or DISABLED
-    unobservable = None
+    want_unobservable, unobservable = unobservable, None
     if opts.masks:
         kind, bg_model, masks = "masks", None, _given_masks(name, source, opts.masks, n_inputs)
     else:
@@ -100,7 +103,10 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
         kind, pairs = observed_silhouettes(source, bg_model, progress=bar)
         bar.close()
         bg_model = None if kind == "binary" else bg_model
-        masks, unobservable = _split(pairs) if bg_model == "median" else ((m for m, _ in pairs), None)
+        if want_unobservable and bg_model == "median":
+            masks, unobservable = _split(pairs)
+        else:
+            masks = (m for m, _ in pairs)
     person = PersonCheck()
     masks = map(person, masks)
     head = list(itertools.islice(masks, DIRECTION_FRAMES))
