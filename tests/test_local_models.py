@@ -145,7 +145,15 @@ def test_tracker_prior_floors_loosen_the_arms_only():
     arms = [i for i, b in enumerate(BONES[:N_JOINT_ANGLES]) if "arm" in b]
     assert len(arms) == 4 and np.allclose(floor[arms], 25.0)
     assert np.allclose(np.delete(floor, arms), 4.0)
-    for bad in ({"prior_min_std": 0.0}, {"prior_min_std_arms": -1.0}, {"prior_min_std": float("nan")}):
+    # The shins' own floor, with or without the arms'.
+    shins = [BONES.index("l_shin"), BONES.index("r_shin")]
+    floor = _prior_floor(TrackerSettings(prior_min_std=4.0, prior_min_std_arms=None, prior_min_std_shins=9.0))
+    assert np.allclose(floor[shins], 9.0) and np.allclose(np.delete(floor, shins), 4.0)
+    floor = _prior_floor(TrackerSettings(prior_min_std=4.0, prior_min_std_arms=25.0, prior_min_std_shins=9.0))
+    assert np.allclose(floor[shins], 9.0) and np.allclose(floor[arms], 25.0)
+    assert np.allclose(np.delete(floor, arms + shins), 4.0)
+    for bad in ({"prior_min_std": 0.0}, {"prior_min_std_arms": -1.0}, {"prior_min_std": float("nan")},
+                {"prior_min_std_shins": 0.0}):
         with pytest.raises(PftrackError, match="floors"):
             TrackerSettings(**bad)
 

@@ -174,7 +174,7 @@ SWEEPS = {
                      {"prior_min_std": 5.0, "prior_min_std_arms": 30.0}],
     # The legs' floor again at the arms' 20, once the labels were decided with the arms (2026-12-22).
     "legs_floor": [{"prior_min_std": f, "prior_min_std_arms": 20.0} for f in (5.0, 6.5, 8.0)],
-    "dynamics_min_std": [2.0, 4.0],
+    "dynamics_min_std": [2.0, 3.0, 4.0, 5.0, 6.0],
     # The MAP search (issue 13, docs/tracking.md "Why partitioned"): each value a set of settings.
     "search": [{"method": "optimizer"}, {"search": "flat", "particles": 300, "layers": 5},
                {"particles": 100}, {"particles": 100, "stage_layers": 3},

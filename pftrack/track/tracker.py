@@ -87,6 +87,7 @@ DYNAMICS = ("local", "global")
 
 # The joint angles of the arms, from the bone table's parts.
 _ARM_ANGLES = [i for i, b in enumerate(BONE_TABLE[:N_JOINT_ANGLES]) if b.part in ("l_arm", "r_arm")]
+_SHIN_ANGLES = [i for i, b in enumerate(BONE_TABLE[:N_JOINT_ANGLES]) if b.name in ("l_shin", "r_shin")]
 # Seconds of the first frames held for rewinding an incomplete start (the video job reads two ahead).
 REWIND_HOLD_S = 2.0
 
@@ -146,10 +147,13 @@ def effort_settings(effort: str, subject_in_database: bool = False) -> dict:
 
 def _prior_floor(s) -> float | np.ndarray:
     """The static prior's floor in degrees: one for all angles, or the arms' own."""
-    if s.prior_min_std_arms is None:
+    if s.prior_min_std_arms is None and s.prior_min_std_shins is None:
         return s.prior_min_std
     floor = np.full(N_JOINT_ANGLES, float(s.prior_min_std))
-    floor[_ARM_ANGLES] = s.prior_min_std_arms
+    if s.prior_min_std_arms is not None:
+        floor[_ARM_ANGLES] = s.prior_min_std_arms
+    if s.prior_min_std_shins is not None:
+        floor[_SHIN_ANGLES] = s.prior_min_std_shins
     return floor
 
 
@@ -185,6 +189,7 @@ class TrackerSettings:
     # and the arms over the trunk are barely seen, so a tight prior holds them to other people's swing.
     prior_min_std: float = PRIOR_FLOORS["unseen"][0]
     prior_min_std_arms: float | None = PRIOR_FLOORS["unseen"][1]
+    prior_min_std_shins: float | None = None    # the shins' own floor (None: prior_min_std's)
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
@@ -235,11 +240,11 @@ class TrackerSettings:
                                "the seed, so each restart would repeat it")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
-        floors = (self.prior_min_std, self.prior_min_std if self.prior_min_std_arms is None
-                  else self.prior_min_std_arms)
+        floors = [f for f in (self.prior_min_std, self.prior_min_std_arms, self.prior_min_std_shins) if f is not None]
         if not all(np.isfinite(f) and f > 0.0 for f in floors):
             raise PftrackError(f"the static prior's floors must be positive degrees, got prior_min_std "
-                               f"{self.prior_min_std} and prior_min_std_arms {self.prior_min_std_arms}")
+                               f"{self.prior_min_std}, prior_min_std_arms {self.prior_min_std_arms} and "
+                               f"prior_min_std_shins {self.prior_min_std_shins}")
         if self.refine_start not in REFINE_STARTS:
             raise PftrackError(f"unknown compass start {self.refine_start!r} (choose {', '.join(REFINE_STARTS)})")
         if not (self.refine_step > 0.0 and 0.0 < self.refine_success_factor <= 4.0):
