@@ -191,6 +191,27 @@ def test_ar2_fit_recovers_a_known_model():
     assert m.energy(m.predict(x1, x2), x1, x2) == pytest.approx(0.0, abs=1e-12)
 
 
+def test_ar2_noise_floor_per_angle():
+    """One floor per angle is added in quadrature to that angle's noise only (the tracker's shins' own floor)."""
+    from pftrack.track.tracker import TrackerSettings, dynamics_floor
+
+    rng = np.random.default_rng(5)
+    A, B = 1.9 * np.eye(2), -0.95 * np.eye(2)
+    clips = _simulate_ar2(rng, A, B, 200, 11)
+    one, per = fit_ar2(clips, noise_min_std=0.5), fit_ar2(clips, noise_min_std=np.array([0.5, 3.0]))
+    assert np.allclose(per.A, one.A) and np.allclose(per.B, one.B)   # the floor is on the noise alone
+    assert per.noise.cov[0, 0] == pytest.approx(one.noise.cov[0, 0])
+    assert per.noise.cov[1, 1] == pytest.approx(one.noise.cov[1, 1] - 0.25 + 9.0)
+    from pftrack.pose import BONES
+    shins = [BONES.index("l_shin"), BONES.index("r_shin")]
+    assert dynamics_floor(TrackerSettings()) == TrackerSettings().dynamics_min_std      # one floor by default
+    f = dynamics_floor(TrackerSettings(dynamics_min_std=2.0, dynamics_min_std_shins=4.0))
+    assert f.shape == (N_JOINT_ANGLES,) and np.allclose(f[shins], 4.0) and np.allclose(np.delete(f, shins), 2.0)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(PftrackError, match="floors"):
+            TrackerSettings(dynamics_min_std_shins=bad)
+
+
 def test_ar2_cross_validation_regularises_scarce_noisy_data():
     rng = np.random.default_rng(4)
     A, B = 2 * np.eye(3), -np.eye(3)

@@ -313,7 +313,7 @@ def run_database(db, trials, shapes):
 def run_task(task: dict, db=None) -> dict:
     """Track one validation sequence under every condition (``kind='main'``) or one budget."""
     from ..local.dynamics import fit_global_ar2
-    from ..track.tracker import TrackerSettings
+    from ..track.tracker import TrackerSettings, dynamics_floor
 
     db_all = db if db is not None else _DB
     seq = _sequence(task)
@@ -322,7 +322,7 @@ def run_task(task: dict, db=None) -> dict:
     base = TrackerSettings(**task["settings"])
     t0 = time.perf_counter()
     if task["kind"] == "main":
-        gm = fit_global_ar2(db_seq, noise_min_std=base.dynamics_min_std)
+        gm = fit_global_ar2(db_seq, noise_min_std=dynamics_floor(base))
         results = {}
         for c in task["conditions"]:
             s = replace(base, method=c["method"], dynamics=c["dynamics"])

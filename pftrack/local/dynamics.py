@@ -182,7 +182,7 @@ def _constant_velocity_cached(m: int) -> np.ndarray:
 
 
 def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,
-            noise_min_std: float = DEFAULT_NOISE_MIN_STD) -> ARModel:
+            noise_min_std: float | np.ndarray = DEFAULT_NOISE_MIN_STD) -> ARModel:
     """Fit an AR(2) model to motion clips, the regulariser chosen by K-fold cross-validation.
 
     Folds hold out whole clips (neighbouring columns of one clip are not
@@ -194,7 +194,7 @@ def fit_ar2(clips: list[np.ndarray], lambdas=DEFAULT_LAMBDAS, folds: int = DEFAU
     clips : list of (L, m) arrays (or one (n, L, m) array), angles in degrees
     lambdas : the regularisers to choose from
     folds : K of the cross-validation
-    noise_min_std : degrees added in quadrature to the residual covariance Q
+    noise_min_std : degrees added in quadrature to the residual covariance Q (one, or one per angle)
 
     Returns
     -------
@@ -314,7 +314,7 @@ def region_clip_array(db_angles: np.ndarray, seq_start: np.ndarray, seq_len: np.
 
 
 def fit_global_ar2(db, lambdas=DEFAULT_LAMBDAS, folds: int = DEFAULT_FOLDS,
-                   noise_min_std: float = DEFAULT_NOISE_MIN_STD) -> ARModel:
+                   noise_min_std: float | np.ndarray = DEFAULT_NOISE_MIN_STD) -> ARModel:
     """The global AR(2) baseline (GD): one model from every sequence of the training database."""
     clips = [db.angles[s.start:s.start + s.n_frames, :10] for s in db.sequences if s.n_frames >= 3]
     return fit_ar2(clips, lambdas=lambdas, folds=folds, noise_min_std=noise_min_std)

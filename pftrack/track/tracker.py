@@ -145,6 +145,15 @@ def effort_settings(effort: str, subject_in_database: bool = False) -> dict:
     return kw
 
 
+def dynamics_floor(s) -> float | np.ndarray:
+    """The AR(2) noise floor in degrees of settings ``s``: one for all angles, or the shins' own."""
+    if s.dynamics_min_std_shins is None:
+        return s.dynamics_min_std
+    floor = np.full(N_JOINT_ANGLES, float(s.dynamics_min_std))
+    floor[_SHIN_ANGLES] = s.dynamics_min_std_shins
+    return floor
+
+
 def _prior_floor(s) -> float | np.ndarray:
     """The static prior's floor in degrees: one for all angles, or the arms' own."""
     if s.prior_min_std_arms is None and s.prior_min_std_shins is None:
@@ -191,6 +200,7 @@ class TrackerSettings:
     prior_min_std_arms: float | None = PRIOR_FLOORS["unseen"][1]
     prior_min_std_shins: float | None = None    # the shins' own floor (None: prior_min_std's)
     dynamics_min_std: float = 2.0     # degrees added in quadrature to the AR(2) noise
+    dynamics_min_std_shins: float | None = None   # the shins' own (None: dynamics_min_std)
     distinct_region: bool = True      # one example per motion frame (shapes share angles)
     proposal_inflation: float = 2.0   # proposal std = inflation x dynamics noise std
     min_angle_std: float = 1.5        # degrees, floor of the proposal's joint-angle std
@@ -240,11 +250,13 @@ class TrackerSettings:
                                "the seed, so each restart would repeat it")
         if self.region_size < 3:
             raise PftrackError(f"the local region needs at least 3 examples, got {self.region_size}")
-        floors = [f for f in (self.prior_min_std, self.prior_min_std_arms, self.prior_min_std_shins) if f is not None]
+        floors = [f for f in (self.prior_min_std, self.prior_min_std_arms, self.prior_min_std_shins,
+                              self.dynamics_min_std, self.dynamics_min_std_shins) if f is not None]
         if not all(np.isfinite(f) and f > 0.0 for f in floors):
-            raise PftrackError(f"the static prior's floors must be positive degrees, got prior_min_std "
-                               f"{self.prior_min_std}, prior_min_std_arms {self.prior_min_std_arms} and "
-                               f"prior_min_std_shins {self.prior_min_std_shins}")
+            raise PftrackError(f"the static prior's and the AR(2) noise's floors must be positive degrees, got "
+                               f"prior_min_std {self.prior_min_std}, prior_min_std_arms {self.prior_min_std_arms}, "
+                               f"prior_min_std_shins {self.prior_min_std_shins}, dynamics_min_std "
+                               f"{self.dynamics_min_std} and dynamics_min_std_shins {self.dynamics_min_std_shins}")
         if self.refine_start not in REFINE_STARTS:
             raise PftrackError(f"unknown compass start {self.refine_start!r} (choose {', '.join(REFINE_STARTS)})")
         if not (self.refine_step > 0.0 and 0.0 < self.refine_success_factor <= 4.0):
@@ -399,7 +411,7 @@ class Tracker:
         self._pose_group = np.unique(pose_key, return_inverse=True)[1].astype(np.int64).ravel()
         self._n_pose_groups = int(self._pose_group.max()) + 1 if len(db) else 0
         if self.settings.dynamics == "global":
-            self.global_model = global_model or fit_global_ar2(db, noise_min_std=self.settings.dynamics_min_std)
+            self.global_model = global_model or fit_global_ar2(db, noise_min_std=dynamics_floor(self.settings))
         else:
             self.global_model = global_model
         # Body size for the root proposal: 2.2 x leg length (thigh + shin), about the stature;
@@ -434,7 +446,7 @@ class Tracker:
         clips = region_clip_array(self._db_angles, self._starts, self._lens, rows)
         if clips is None:
             clips = region_clips(self._db_angles, self._starts, self._lens, rows)
-        return fit_ar2(clips, noise_min_std=self.settings.dynamics_min_std)
+        return fit_ar2(clips, noise_min_std=dynamics_floor(self.settings))
 
     def _proposal_cov(self, model: ARModel | None) -> np.ndarray:
         s = self.settings
