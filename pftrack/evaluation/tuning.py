@@ -175,6 +175,10 @@ SWEEPS = {
     # The legs' floor again at the arms' 20, once the labels were decided with the arms (2026-12-22).
     "legs_floor": [{"prior_min_std": f, "prior_min_std_arms": 20.0} for f in (5.0, 6.5, 8.0)],
     "dynamics_min_std": [2.0, 3.0, 4.0, 5.0, 6.0],
+    # The shins' own floors (2026-12-25, issue 15): the knee's bias comes from other people's local models.
+    "shins_floors": [{"prior_min_std_shins": None, "dynamics_min_std_shins": None},
+                     {"prior_min_std_shins": 8.0, "dynamics_min_std_shins": 4.0},
+                     {"prior_min_std_shins": 12.0, "dynamics_min_std_shins": 4.0}],
     # The MAP search (issue 13, docs/tracking.md "Why partitioned"): each value a set of settings.
     "search": [{"method": "optimizer"}, {"search": "flat", "particles": 300, "layers": 5},
                {"particles": 100}, {"particles": 100, "stage_layers": 3},
