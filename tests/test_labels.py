@@ -194,6 +194,13 @@ def test_identity_overrides_are_typed_and_checked():
         parse_overrides(["weights=60,1"])
     with pytest.raises(PftrackError, match="of type int"):
         parse_overrides(["region_size=many"])
+    # A field that may be None takes null although its default is a number; one that may not, does not.
+    from pftrack.track.tracker import TrackerSettings
+    assert TrackerSettings().prior_min_std_arms is not None
+    assert parse_overrides(["prior_min_std_arms=null", "dynamics_min_std_shins=None", "prior_min_std_shins=6"]) == {
+        "prior_min_std_arms": None, "dynamics_min_std_shins": None, "prior_min_std_shins": 6.0}
+    with pytest.raises(PftrackError, match="of type int"):
+        parse_overrides(["particles=null"])
 
 
 def test_labels_benchmark_finds_the_exchanges_on_clean_walks():

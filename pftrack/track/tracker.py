@@ -155,7 +155,7 @@ def dynamics_floor(s) -> float | np.ndarray:
 
 
 def _prior_floor(s) -> float | np.ndarray:
-    """The static prior's floor in degrees: one for all angles, or the arms' own."""
+    """The static prior's floor in degrees: one for all angles, or with the arms' and the shins' own."""
     if s.prior_min_std_arms is None and s.prior_min_std_shins is None:
         return s.prior_min_std
     floor = np.full(N_JOINT_ANGLES, float(s.prior_min_std))
