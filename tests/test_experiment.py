@@ -601,8 +601,11 @@ def test_seeds_bench_tracks_the_runs_sequences_against_the_same_databases(fake_p
         assert not [m for m in dbm if fake_protocol.subjects[m] == fake_protocol.subjects[motion]]
     for row, seq in zip(s["sequences"], r["sequences"]):
         assert row["mean"] == pytest.approx(seq["results"]["LD+DM/apf"]["jae_deg"]) and row["sd"] == 0.0
+        # the three figures of DESIGN.md, each the run's own
+        assert row["mean_relabelled"] == pytest.approx(seq["results"]["LD+DM/apf"]["jae_relabelled_deg"])
+        assert row["mean_exchanged"] == pytest.approx(seq["results"]["LD+DM/apf"]["frames_exchanged"])
     assert s["other"] == "LD+DM/optimizer" and s["comparison"]["mean_diff"] == pytest.approx(0.0)
-    assert "seeds' mean" in format_seeds(s)
+    assert "seeds' mean" in format_seeds(s) and "frames exchanged" in format_seeds(s)
 
 
 def test_seeds_bench_summary_by_hand():
@@ -616,6 +619,12 @@ def test_seeds_bench_summary_by_hand():
     assert s["sequences"][0]["sd"] == pytest.approx(np.sqrt(2.0)) and s["sequences"][2]["max"] == 8.0
     assert s["per_seed_mean"] == pytest.approx([7.0 / 3.0, 13.0 / 3.0]) and s["seeds_mean"] == pytest.approx(10.0 / 3.0)
     assert s["comparison"]["mean_diff"] == pytest.approx(10.0 / 3.0 - 2.0) and s["comparison"]["wins"]["b"] == 1
+    assert "seeds_mean_relabelled" not in s          # the three figures only when given
+    ex = np.array([[0.0, 0.5], [0.0, 0.0], [0.1, 0.0]])
+    s = summarise_seeds(results, "A/apf", [0, 1], errors, "A/optimizer", relabelled=errors - ex, exchanged=ex)
+    assert s["sequences"][0]["mean_relabelled"] == pytest.approx(1.75) and s["sequences"][2]["mean_exchanged"] == pytest.approx(0.05)
+    assert s["frames_exchanged_mean"] == pytest.approx(0.1) and s["frames_exchanged_max"] == 0.5
+    assert s["seeds_mean_relabelled"] == pytest.approx((errors - ex).mean())
 
 
 def test_seeds_bench_needs_the_runs_database(fake_protocol, capsys):

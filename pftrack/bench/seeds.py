@@ -10,7 +10,8 @@ trials, from the same true first two frames; only the seed changes (in the exper
 run's ``--seed``, which also draws the sequences). Printed per sequence: the run's own figure,
 the mean, spread and range over the seeds, and the run's other method (the optimizer, whose track
 does not depend on the seed) where it has one; then the mean over sequences of each seed and of
-the seeds' mean, and the paired statistics of the seeds' mean against the other method.
+the seeds' mean, the same with the better left/right labelling and the frames exchanged (DESIGN.md's
+three figures), and the paired statistics of the seeds' mean against the other method.
 
 Why: a single track can move by several degrees with the seed (docs/tracking.md, "Compass
 momentum"), so one draw of 18 tracks ranks two settings only to about 0.3°; the seeds' mean
@@ -58,9 +59,12 @@ def seed_tasks(results: dict, condition: str, seeds, overrides: dict | None = No
     return tasks
 
 
-def summarise_seeds(results: dict, condition: str, seeds, errors: np.ndarray, other: str | None) -> dict:
+def summarise_seeds(results: dict, condition: str, seeds, errors: np.ndarray, other: str | None,
+                    relabelled: np.ndarray | None = None, exchanged: np.ndarray | None = None) -> dict:
     """Per sequence and overall figures of ``errors`` (sequences × seeds, joint angle error as
-    labelled), beside the run's own figure and the ``other`` condition's."""
+    labelled), beside the run's own figure and the ``other`` condition's; with ``relabelled`` and
+    ``exchanged`` (the same shape: the error with the better labelling, the fraction of frames
+    exchanged) their means too, so that no figure hides a swap (DESIGN.md)."""
     from ..evaluation import stats
 
     seqs = results["sequences"]
@@ -75,6 +79,13 @@ def summarise_seeds(results: dict, condition: str, seeds, errors: np.ndarray, ot
     out = {"condition": condition, "seeds": [int(x) for x in seeds], "sequences": rows,
            "run_mean": float(own.mean()), "per_seed_mean": [float(v) for v in errors.mean(axis=0)],
            "seeds_mean": float(mean.mean()), "other": other}
+    if relabelled is not None and exchanged is not None:
+        for i, r in enumerate(rows):
+            r["mean_relabelled"] = float(relabelled[i].mean())
+            r["mean_exchanged"] = float(exchanged[i].mean())
+        out["seeds_mean_relabelled"] = float(relabelled.mean())
+        out["frames_exchanged_mean"] = float(exchanged.mean())
+        out["frames_exchanged_max"] = float(exchanged.max())
     if other:
         b = np.array([r["other"] for r in rows])
         out["other_mean"] = float(b.mean())
@@ -99,11 +110,11 @@ def _init(db_path: str, config: dict, worker: bool = True) -> None:
                        {s.shape for s in db.sequences})
 
 
-def _run(task: dict) -> float:
+def _run(task: dict) -> tuple[float, float, float]:
     from ..evaluation.protocol import run_task
 
-    out = run_task(task, _DB)
-    return float(next(iter(out["results"].values()))["jae_deg"])
+    out = next(iter(run_task(task, _DB)["results"].values()))
+    return float(out["jae_deg"]), float(out["jae_relabelled_deg"]), float(out["frames_exchanged"])
 
 
 def run_seeds(results_path: str | Path, seeds=DEFAULT_SEEDS, condition: str = "LD+DM/apf", jobs: int = 1,
@@ -127,10 +138,11 @@ def run_seeds(results_path: str | Path, seeds=DEFAULT_SEEDS, condition: str = "L
     else:
         _init(db, results["config"], worker=False)
         errs = [_run(t) for t in tasks]
-    errors = np.array(errs).reshape(len(results["sequences"]), len(seeds))
+    figs = np.array(errs, float).reshape(len(results["sequences"]), len(seeds), 3)
     others = [x["name"] for x in results["conditions"] if x["name"] != condition
               and x["name"].split("/")[0] == condition.split("/")[0]]
-    return summarise_seeds(results, condition, seeds, errors, others[0] if others else None)
+    return summarise_seeds(results, condition, seeds, figs[..., 0], others[0] if others else None,
+                           relabelled=figs[..., 1], exchanged=figs[..., 2])
 
 
 def format_seeds(s: dict) -> str:
@@ -145,6 +157,10 @@ def format_seeds(s: dict) -> str:
     lines.append(f"mean over sequences: the run {s['run_mean']:.2f}, each seed "
                  + " ".join(f"{v:.2f}" for v in s["per_seed_mean"]) + f", the seeds' mean {s['seeds_mean']:.2f}"
                  + (f"; {other} {s['other_mean']:.2f}" if other else ""))
+    if "seeds_mean_relabelled" in s:
+        lines.append(f"with the better labelling: the seeds' mean {s['seeds_mean_relabelled']:.2f}; frames exchanged "
+                     f"{100 * s['frames_exchanged_mean']:.1f} % on average, {100 * s['frames_exchanged_max']:.0f} % "
+                     f"on the worst track")
     if other:
         c = s["comparison"]
         w = c["wins"]
