@@ -145,25 +145,26 @@ def effort_settings(effort: str, subject_in_database: bool = False) -> dict:
     return kw
 
 
-def dynamics_floor(s) -> float | np.ndarray:
-    """The AR(2) noise floor in degrees of settings ``s``: one for all angles, or the shins' own."""
-    if s.dynamics_min_std_shins is None:
-        return s.dynamics_min_std
-    floor = np.full(N_JOINT_ANGLES, float(s.dynamics_min_std))
-    floor[_SHIN_ANGLES] = s.dynamics_min_std_shins
+def _group_floor(base: float, groups) -> float | np.ndarray:
+    """``base`` for every joint angle, or a vector with each ``(angles, floor)`` group's own floor
+    where it is not None."""
+    groups = [(idx, f) for idx, f in groups if f is not None]
+    if not groups:
+        return base
+    floor = np.full(N_JOINT_ANGLES, float(base))
+    for idx, f in groups:
+        floor[idx] = f
     return floor
+
+
+def dynamics_floor(s: "TrackerSettings") -> float | np.ndarray:
+    """The AR(2) noise floor in degrees of settings ``s``: one for all angles, or with the shins' own."""
+    return _group_floor(s.dynamics_min_std, [(_SHIN_ANGLES, s.dynamics_min_std_shins)])
 
 
 def _prior_floor(s) -> float | np.ndarray:
     """The static prior's floor in degrees: one for all angles, or with the arms' and the shins' own."""
-    if s.prior_min_std_arms is None and s.prior_min_std_shins is None:
-        return s.prior_min_std
-    floor = np.full(N_JOINT_ANGLES, float(s.prior_min_std))
-    if s.prior_min_std_arms is not None:
-        floor[_ARM_ANGLES] = s.prior_min_std_arms
-    if s.prior_min_std_shins is not None:
-        floor[_SHIN_ANGLES] = s.prior_min_std_shins
-    return floor
+    return _group_floor(s.prior_min_std, [(_ARM_ANGLES, s.prior_min_std_arms), (_SHIN_ANGLES, s.prior_min_std_shins)])
 
 
 @dataclass

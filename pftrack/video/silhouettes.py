@@ -94,7 +94,7 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
         The masks folder does not match the frames, or frame 0 or 1 shows no person.
     """
     progress = progress or DISABLED
-    want_unobservable, unobservable = unobservable, None
+    hidden = None
     if opts.masks:
         kind, bg_model, masks = "masks", None, _given_masks(name, source, opts.masks, n_inputs)
     else:
@@ -103,8 +103,8 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
         kind, pairs = observed_silhouettes(source, bg_model, progress=bar)
         bar.close()
         bg_model = None if kind == "binary" else bg_model
-        if want_unobservable and bg_model == "median":
-            masks, unobservable = _split(pairs)
+        if unobservable and bg_model == "median":
+            masks, hidden = _split(pairs)
         else:
             masks = (m for m, _ in pairs)
     person = PersonCheck()
@@ -117,7 +117,7 @@ def input_silhouettes(name: str, source, opts: TrackOptions, n_inputs: int = 1,
                                "frames 0 and 1 must show the person (tracking starts from their poses)")
     n_body = min(MAX_BODY_FRAMES, int(round(BODY_SECONDS * float(fps))))
     ahead = list(itertools.islice(masks, max(0, n_body - len(head))))
-    return Silhouettes(kind, bg_model, person, head, ahead, masks, unobservable)
+    return Silhouettes(kind, bg_model, person, head, ahead, masks, hidden)
 
 
 def _split(pairs) -> tuple[Iterator[np.ndarray], Iterator[np.ndarray]]:
