@@ -71,6 +71,7 @@ from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
 from .labels import consistent_labels, joint_labels, label_variants, relabel
 from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
+from .polish import LIMB_RANGES, LIMBS, limb_bones, limb_costs, offset_grid, polish_track
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
 from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_START,
@@ -236,6 +237,12 @@ class TrackerSettings:
     # Off: on the cluttered scenes it helped the typical track and hurt some (docs/video_tracking.md,
     # "Unobservable pixels").
     fill_unobservable: bool = False
+    # Limb groups ("legs", "arms") the silhouettes correct after the track, each limb's thigh and shin
+    # (upper arm and forearm) by a bounded offset, smooth over time, that E_lik alone chooses (track.polish):
+    # the local models of other people held subject 07's straight trailing knee bent; (): none.
+    polish: tuple[str, ...] = ()
+    polish_step_sd: float = 5.0       # degrees: the polish offsets' change per frame (standard deviation)
+    polish_shrink_sd: float = 20.0    # degrees: the polish offsets' size
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -270,6 +277,12 @@ class TrackerSettings:
         if not (0.0 <= self.coast_area <= 1.0 and 0.0 <= self.coast_height <= 1.0):
             raise PftrackError(f"coast_area and coast_height are fractions of the running level (0 to 1), got "
                                f"{self.coast_area} and {self.coast_height}")
+        unknown = [g for g in self.polish if g not in LIMBS]
+        if unknown or len(set(self.polish)) != len(self.polish):
+            raise PftrackError(f"polish takes distinct limb groups among {', '.join(LIMBS)}, got {list(self.polish)}")
+        if not (self.polish_step_sd > 0.0 and self.polish_shrink_sd > 0.0):
+            raise PftrackError(f"the polish needs polish_step_sd > 0 and polish_shrink_sd > 0, got "
+                               f"{self.polish_step_sd} and {self.polish_shrink_sd}")
 
 
 @dataclass
@@ -590,6 +603,8 @@ class Tracker:
         head_sizes: list[tuple[float, float]] = []
         unobservable = iter(unobservable) if unobservable is not None else None
         filled: list[int] = []
+        # Per polished group: its bones, offset grid and frame -> (2, K) E_lik costs (track.polish).
+        polish = {g: (limb_bones(g), offset_grid(*LIMB_RANGES[g]), {}) for g in s.polish}
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
@@ -621,6 +636,8 @@ class Tracker:
                 e_lik = float(np.asarray(lik(x[None]))[0])
                 states.append(x); spreads.append(np.zeros(N_DOF)); energies.append(np.nan)
                 status.append("ok")
+                for bones, grid, costs in polish.values():
+                    costs[t] = limb_costs(lik, x, bones, grid)
                 rows = self._region(cache, t, x[:N_BONES])
                 model_next = self._fit_dynamics(rows) if t == 1 else None
                 cache.set_pose(t, x[:N_BONES])
@@ -683,6 +700,9 @@ class Tracker:
                     sizes.append(size)
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
                 cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
+                if st == "ok":
+                    for bones, grid, costs in polish.values():
+                        costs[t] = limb_costs(lik, x, bones, grid)
             # A re-initialised pose does not continue the frames before it: the next frame's
             # prediction (and E_dyn) start from it at rest, not from the jump onto it.
             last = [t, t] if status[-1] == "reinit" else last[-1:] + [t]
@@ -698,6 +718,11 @@ class Tracker:
         relabelled = {}
         if s.relabel:
             S, spread, relabelled = _consistent_track(S, spread, status, float(self.db.fps), s.couple_arms)
+        for group, (_, _, costs) in polish.items():
+            for t in rewound:           # tracked again backward: the costs were of the forward estimate
+                costs.pop(t, None)
+            S = polish_track(S, costs, group, s.weights[0], s.polish_step_sd, s.polish_shrink_sd,
+                             exchanged=relabelled.get(group, ()))
         joints = np.full((len(S), 15, 2), np.nan)
         good = np.isfinite(S).all(axis=1)
         if good.any():
@@ -726,7 +751,7 @@ class Tracker:
     def _backward(self) -> "Tracker":
         """This tracker over the database played backward, for :meth:`_rewind` (built once)."""
         if self._backward_tracker is None:
-            settings = replace(self.settings, rewind=0, relabel=False, restarts=1, repair_start=False)
+            settings = replace(self.settings, rewind=0, relabel=False, restarts=1, repair_start=False, polish=())
             self._backward_tracker = Tracker(self.db.time_reversed(), self.body, settings, seed=self.seed,
                                              scorer_factory=self.scorer_factory)
         return self._backward_tracker
