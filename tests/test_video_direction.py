@@ -113,8 +113,9 @@ def test_an_unknown_rate_of_aligned_silhouettes_is_said(tmp_path):
     assert run["fps_source"] == "default" and run["input_kind"]["chosen"] == "option"
 
 
-def measure(sizes=(64, 128), n_frames: int = 40) -> None:
-    """Every case both ways through ``pftrack track --fps 25`` (default path); print a table row each."""
+def measure(sizes=(64, 128), n_frames: int = 40, extra=()) -> None:
+    """Every case both ways through ``pftrack track --fps 25`` (default path, and ``extra`` arguments, e.g.
+    ``--set NAME=VALUE``); print a table row each."""
     import tempfile
 
     print("case | direction | error as labelled | better labelling (deg) | frames exchanged")
@@ -124,7 +125,7 @@ def measure(sizes=(64, 128), n_frames: int = 40) -> None:
                 for rtl in (False, True):
                     name = f"s{seed}_{shape}_{size}_{'rtl' if rtl else 'ltr'}"
                     masks, truth = aligned_case(seed, shape, size, rtl, n_frames)
-                    r = run_case(Path(d), name, masks, "--fps", FPS, "--quiet")
+                    r = run_case(Path(d), name, masks, "--fps", FPS, "--quiet", *extra)
                     run = json.loads((Path(d) / f"out_{name}" / "run.json").read_text())
                     le = label_errors(read_poses_csv(Path(d) / f"out_{name}" / "poses.csv").angles, truth)
                     ok = run["direction"] == ("rtl" if rtl else "ltr")
@@ -134,4 +135,4 @@ def measure(sizes=(64, 128), n_frames: int = 40) -> None:
 
 
 if __name__ == "__main__":
-    measure()
+    measure(extra=sys.argv[1:])    # python tests/test_video_direction.py [--set NAME=VALUE ...]

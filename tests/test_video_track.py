@@ -139,6 +139,7 @@ def test_binary_folder_tracks_with_default_body(case, png_run):
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
     run_ = json.loads((out / "run.json").read_text())
     assert run_["silhouettes"] == "binary" and not run_["mirrored"] and run_["body"]["source"].startswith("default")
+    assert run_["settings"]["polish"] == ["legs", "arms"]          # silhouettes given: the limbs' polish on
     assert 0.9 < run_["body"]["height_px"] / (np.ptp(np.flatnonzero(case["masks"][0].any(1))) + 1) < 1.1
     assert run_["fps"] == FPS
     pj = json.loads((out / "poses.json").read_text())
@@ -169,6 +170,7 @@ def test_video_tracks_maps_back_with_overlays_and_masks(case, tmp_path):
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
     run_ = json.loads((out / "run.json").read_text())
     assert run_["silhouettes"] == "background" and run_["fps"] == pytest.approx(FPS)
+    assert run_["settings"]["polish"] == []        # segmented here: the polish is off unless asked for
     saved = sorted((out / "masks").glob("*.png"))
     assert len(saved) == N
     assert min(iou(cv2.imread(str(p), 0), m) for p, m in zip(saved, case["masks"])) >= MIN_IOU
@@ -241,7 +243,8 @@ def test_frame_without_person_is_no_silhouette_and_tracking_goes_on(case, tmp_pa
 def test_masks_from_elsewhere(case, tmp_path):
     r = track(case, case["dir"] / "jpg", tmp_path / "o", "--masks", case["dir"] / "png")
     assert r.returncode == 0, r.stderr
-    assert json.loads((tmp_path / "o" / "run.json").read_text())["silhouettes"] == "masks"
+    run_ = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run_["silhouettes"] == "masks" and run_["settings"]["polish"] == ["legs", "arms"]
     _, ang, root = errors(case, tmp_path / "o")
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX
 

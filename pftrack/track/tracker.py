@@ -71,7 +71,7 @@ from .apf import (DEFAULT_ESS_FRACTION, DEFAULT_LAYERS, DEFAULT_SHRINK,
 from .labels import consistent_labels, joint_labels, label_variants, relabel
 from .rewind import incomplete_start, splice_backward
 from .objective import Objective, default_weights
-from .polish import LIMB_RANGES, LIMBS, limb_bones, limb_costs, offset_grid, polish_track
+from .polish import LIMB_RANGES, LIMBS, limb_bones, limb_offsets, polish_track
 from .optimizer import DEFAULT_MAX_EVALS, optimize_map
 from .calibration import DEFAULT_SPREAD_CALIBRATION, calibrate_spread
 from .partitioned import (DEFAULT_COARSE_LAYERS, DEFAULT_REFINE_COARSE_SWEEPS, DEFAULT_REFINE_START,
@@ -239,10 +239,11 @@ class TrackerSettings:
     fill_unobservable: bool = False
     # Limb groups ("legs", "arms") the silhouettes correct after the track, each limb's thigh and shin
     # (upper arm and forearm) by a bounded offset, smooth over time, that E_lik alone chooses (track.polish):
-    # the local models of other people held subject 07's straight trailing knee bent; (): none.
-    polish: tuple[str, ...] = ()
-    polish_step_sd: float = 5.0       # degrees: the polish offsets' change per frame (standard deviation)
-    polish_shrink_sd: float = 20.0    # degrees: the polish offsets' size
+    # the local models of other people held subject 07's straight trailing knee bent; (): none. None: by
+    # body kind, both groups for the deformable model, none for the cardboard one (not measured with it);
+    # the video job turns it off for silhouettes it segments itself (in clutter E_lik misled it).
+    polish: tuple[str, ...] | None = None
+    polish_shrink_sd: float = 20.0    # degrees: the standard deviation of the polish offsets' size cost
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -277,12 +278,11 @@ class TrackerSettings:
         if not (0.0 <= self.coast_area <= 1.0 and 0.0 <= self.coast_height <= 1.0):
             raise PftrackError(f"coast_area and coast_height are fractions of the running level (0 to 1), got "
                                f"{self.coast_area} and {self.coast_height}")
-        unknown = [g for g in self.polish if g not in LIMBS]
-        if unknown or len(set(self.polish)) != len(self.polish):
-            raise PftrackError(f"polish takes distinct limb groups among {', '.join(LIMBS)}, got {list(self.polish)}")
-        if not (self.polish_step_sd > 0.0 and self.polish_shrink_sd > 0.0):
-            raise PftrackError(f"the polish needs polish_step_sd > 0 and polish_shrink_sd > 0, got "
-                               f"{self.polish_step_sd} and {self.polish_shrink_sd}")
+        groups = self.polish or ()
+        if isinstance(groups, str) or any(g not in LIMBS for g in groups) or len(set(groups)) != len(groups):
+            raise PftrackError(f"polish takes distinct limb groups among {', '.join(LIMBS)}, got {self.polish!r}")
+        if not self.polish_shrink_sd > 0.0:
+            raise PftrackError(f"the polish needs polish_shrink_sd > 0, got {self.polish_shrink_sd}")
 
 
 @dataclass
@@ -408,6 +408,9 @@ class Tracker:
             self.settings = replace(self.settings, weights=default_weights(getattr(body, "kind", "deformable")))
         if self.settings.couple_arms is None:
             self.settings = replace(self.settings, couple_arms=getattr(body, "kind", "deformable") != "cardboard")
+        if self.settings.polish is None:
+            self.settings = replace(self.settings, polish=() if getattr(body, "kind", "deformable") == "cardboard"
+                                    else tuple(LIMBS))
         self.seed = int(seed)
         self.index = RetrievalIndex.build(db)
         if scorer_factory is None:
@@ -603,8 +606,8 @@ class Tracker:
         head_sizes: list[tuple[float, float]] = []
         unobservable = iter(unobservable) if unobservable is not None else None
         filled: list[int] = []
-        # Per polished group: its bones, offset grid and frame -> (2, K) E_lik costs (track.polish).
-        polish = {g: (limb_bones(g), offset_grid(*LIMB_RANGES[g]), {}) for g in s.polish}
+        # Per polished group: its bones and frame -> (2, 2) limb offsets (track.polish).
+        polish = {g: (limb_bones(g), {}) for g in s.polish}
         for t, mask in enumerate(masks):
             t0 = time.perf_counter()
             mask = np.asarray(mask)
@@ -636,8 +639,7 @@ class Tracker:
                 e_lik = float(np.asarray(lik(x[None]))[0])
                 states.append(x); spreads.append(np.zeros(N_DOF)); energies.append(np.nan)
                 status.append("ok")
-                for bones, grid, costs in polish.values():
-                    costs[t] = limb_costs(lik, x, bones, grid)
+                self._polish_frame(polish, lik, x, t)
                 rows = self._region(cache, t, x[:N_BONES])
                 model_next = self._fit_dynamics(rows) if t == 1 else None
                 cache.set_pose(t, x[:N_BONES])
@@ -701,8 +703,7 @@ class Tracker:
                 states.append(x); spreads.append(spread); energies.append(e); status.append(st)
                 cache.set_pose(t, x[:N_BONES])                                            # Step 5 next loop
                 if st == "ok":
-                    for bones, grid, costs in polish.values():
-                        costs[t] = limb_costs(lik, x, bones, grid)
+                    self._polish_frame(polish, lik, x, t)
             # A re-initialised pose does not continue the frames before it: the next frame's
             # prediction (and E_dyn) start from it at rest, not from the jump onto it.
             last = [t, t] if status[-1] == "reinit" else last[-1:] + [t]
@@ -718,11 +719,10 @@ class Tracker:
         relabelled = {}
         if s.relabel:
             S, spread, relabelled = _consistent_track(S, spread, status, float(self.db.fps), s.couple_arms)
-        for group, (_, _, costs) in polish.items():
-            for t in rewound:           # tracked again backward: the costs were of the forward estimate
-                costs.pop(t, None)
-            S = polish_track(S, costs, group, s.weights[0], s.polish_step_sd, s.polish_shrink_sd,
-                             exchanged=relabelled.get(group, ()))
+        for group, (_, offsets) in polish.items():
+            for t in rewound:           # tracked again backward: the offsets were of the forward estimate
+                offsets.pop(t, None)
+            S = polish_track(S, offsets, group, exchanged=relabelled.get(group, ()))
         joints = np.full((len(S), 15, 2), np.nan)
         good = np.isfinite(S).all(axis=1)
         if good.any():
@@ -731,6 +731,12 @@ class Tracker:
                            joints, settings=asdict(s) | {"seed": seed},
                            labels={"relabelled": relabelled, "start_repairs": repairs, "rewound": rewound},
                            filled_frames=filled)
+
+    def _polish_frame(self, polish: dict, lik, x: np.ndarray, t: int) -> None:
+        """Each polished group's limb offsets at frame ``t`` (:func:`.polish.limb_offsets`), kept for the end."""
+        for group, (bones, offsets) in polish.items():
+            offsets[t] = limb_offsets(lik, x, bones, LIMB_RANGES[group], self.settings.weights[0],
+                                      self.settings.polish_shrink_sd)
 
     def _rewind(self, head, head_unobservable, head_sizes, states, spreads, energies, status, seconds,
                 seed) -> list[int]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -61,6 +62,10 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
 
     settings = TrackerSettings(**opts.settings)
     masks = input_silhouettes(name, source, opts, n_inputs, progress, fps, settings.fill_unobservable)
+    if settings.polish is None and masks.kind == "background":
+        # The limbs' polish trusts the silhouettes; segmented against a cluttered background they
+        # misled it (docs/gait_analysis.md, "The limbs' finishing pass"): given or binary masks only.
+        settings = replace(settings, polish=())
     kind = input_kind(masks.head, opts.input_kind)
     if warn and (said := unknown_rate_warning(name, kind, fps, fps_source)):
         warn(said)
