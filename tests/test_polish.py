@@ -149,21 +149,26 @@ def test_bad_polish_settings_are_one_line_errors(kw):
         TrackerSettings(**kw)
 
 
-def test_the_default_polish_is_resolved_by_body_kind(walk):
-    from pftrack.track.tracker import Tracker, TrackerSettings
-
-    db, seq = walk
-    assert TrackerSettings().polish is None
-    assert Tracker(db, seq.bodies["deformable"]).settings.polish == ("legs", "arms")
+def test_the_default_polish_is_resolved_by_body(walk):
+    """On with a deformable body built for the person; off with the default body and the cardboard model."""
     from pftrack.evaluation.sequences import render_validation_sequence
     from pftrack.gait.model import load_default_gait_model
     from pftrack.gait.sample import sample_walk
     from pftrack.render.shapes import holdout_shape
+    from pftrack.track.tracker import Tracker, TrackerSettings, own_body
+    from pftrack.video.body import default_body
 
+    db, seq = walk
+    assert TrackerSettings().polish is None
+    assert seq.bodies["deformable"].source["type"] == "render" and own_body(seq.bodies["deformable"])
+    assert Tracker(db, seq.bodies["deformable"]).settings.polish == ("legs", "arms")
+    default = default_body(150.0, "deformable", FPS)
+    assert not own_body(default) and not own_body(default.scaled(1.3))
+    assert Tracker(db, default).settings.polish == ()
     motion = sample_walk(load_default_gait_model(), 3, FPS, np.random.default_rng(0))
     cardboard = render_validation_sequence(motion, holdout_shape(), FPS, kinds=("cardboard",)).bodies["cardboard"]
     assert Tracker(db, cardboard).settings.polish == ()
-    assert Tracker(db, seq.bodies["deformable"], TrackerSettings(polish=("arms",))).settings.polish == ("arms",)
+    assert Tracker(db, default, TrackerSettings(polish=("arms",))).settings.polish == ("arms",)   # asked: kept
 
 
 def test_the_polish_takes_a_json_list_or_null_on_the_command_line():

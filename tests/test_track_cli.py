@@ -151,6 +151,7 @@ def test_run_json_fields(case, tracked):
     db = run_["database"]
     assert db["sequences"] == 6 and db["motions"] == 3 and db["fps"] == FPS and db["frames"] > 0
     assert run_["body"]["kind"] == "deformable"
+    assert s["polish"] == ["legs", "arms"]      # a body built for the person and binary frames: the limbs' polish
 
 
 def test_same_seed_same_poses_csv(case, tracked, tmp_path):
@@ -308,6 +309,7 @@ def test_cardboard_body_tracks(case, tmp_path):
     assert r.returncode == 0, r.stderr
     run_ = json.loads((tmp_path / "o" / "run.json").read_text())
     assert run_["body"]["kind"] == "cardboard" and run_["settings"]["dynamics"] == "global"
+    assert run_["settings"]["polish"] == []
     assert (run_["settings"]["prior_min_std"], run_["settings"]["prior_min_std_arms"]) == PRIOR_FLOORS["seen"]
     assert np.isfinite(read_poses_csv(tmp_path / "o" / "poses.csv").angles).all()
 

@@ -139,7 +139,7 @@ def test_binary_folder_tracks_with_default_body(case, png_run):
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
     run_ = json.loads((out / "run.json").read_text())
     assert run_["silhouettes"] == "binary" and not run_["mirrored"] and run_["body"]["source"].startswith("default")
-    assert run_["settings"]["polish"] == ["legs", "arms"]          # silhouettes given: the limbs' polish on
+    assert run_["settings"]["polish"] == []             # the default body is not the person's: no limbs' polish
     assert 0.9 < run_["body"]["height_px"] / (np.ptp(np.flatnonzero(case["masks"][0].any(1))) + 1) < 1.1
     assert run_["fps"] == FPS
     pj = json.loads((out / "poses.json").read_text())
@@ -170,7 +170,6 @@ def test_video_tracks_maps_back_with_overlays_and_masks(case, tmp_path):
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX, (ang, root)
     run_ = json.loads((out / "run.json").read_text())
     assert run_["silhouettes"] == "background" and run_["fps"] == pytest.approx(FPS)
-    assert run_["settings"]["polish"] == []        # segmented here: the polish is off unless asked for
     saved = sorted((out / "masks").glob("*.png"))
     assert len(saved) == N
     assert min(iou(cv2.imread(str(p), 0), m) for p, m in zip(saved, case["masks"])) >= MIN_IOU
@@ -244,7 +243,7 @@ def test_masks_from_elsewhere(case, tmp_path):
     r = track(case, case["dir"] / "jpg", tmp_path / "o", "--masks", case["dir"] / "png")
     assert r.returncode == 0, r.stderr
     run_ = json.loads((tmp_path / "o" / "run.json").read_text())
-    assert run_["silhouettes"] == "masks" and run_["settings"]["polish"] == ["legs", "arms"]
+    assert run_["silhouettes"] == "masks"
     _, ang, root = errors(case, tmp_path / "o")
     assert ang < MAX_JOINT_ERR_DEG and root < MAX_ROOT_ERR_PX
 
@@ -318,3 +317,14 @@ def test_batch_marks_bad_inputs_failed_and_finishes_the_others(case, tmp_path):
                       ("nope", "not found")):
         assert s[n]["status"] == "failed" and needle in s[n]["reason"], s[n]
     assert len([ln for ln in r.stderr.splitlines() if ln.startswith("pftrack: error: ")]) == 4
+
+
+def test_the_limbs_polish_is_off_by_default_for_masks_segmented_here():
+    from pftrack.track.tracker import TrackerSettings
+    from pftrack.video.track import stage_settings
+
+    default = TrackerSettings()
+    assert stage_settings(default, "background").polish == ()
+    assert stage_settings(default, "binary").polish is None and stage_settings(default, "masks").polish is None
+    asked = TrackerSettings(polish=("legs",))
+    assert stage_settings(asked, "background").polish == ("legs",)

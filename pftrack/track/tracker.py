@@ -239,9 +239,10 @@ class TrackerSettings:
     fill_unobservable: bool = False
     # Limb groups ("legs", "arms") the silhouettes correct after the track, each limb's thigh and shin
     # (upper arm and forearm) by a bounded offset, smooth over time, that E_lik alone chooses (track.polish):
-    # the local models of other people held subject 07's straight trailing knee bent; (): none. None: by
-    # body kind, both groups for the deformable model, none for the cardboard one (not measured with it);
-    # the video job turns it off for silhouettes it segments itself (in clutter E_lik misled it).
+    # the local models of other people held subject 07's straight trailing knee bent; (): none. None: both
+    # groups with a deformable body model built for the person (own_body), none with the default body
+    # (its outline is not the person's: the pass made those tracks a little worse) or the cardboard model
+    # (not measured); the video job also turns it off for the silhouettes it segments itself (clutter).
     polish: tuple[str, ...] | None = None
     polish_shrink_sd: float = 20.0    # degrees: the standard deviation of the polish offsets' size cost
 
@@ -409,8 +410,7 @@ class Tracker:
         if self.settings.couple_arms is None:
             self.settings = replace(self.settings, couple_arms=getattr(body, "kind", "deformable") != "cardboard")
         if self.settings.polish is None:
-            self.settings = replace(self.settings, polish=() if getattr(body, "kind", "deformable") == "cardboard"
-                                    else tuple(LIMBS))
+            self.settings = replace(self.settings, polish=tuple(LIMBS) if own_body(body) else ())
         self.seed = int(seed)
         self.index = RetrievalIndex.build(db)
         if scorer_factory is None:
@@ -639,7 +639,8 @@ class Tracker:
                 e_lik = float(np.asarray(lik(x[None]))[0])
                 states.append(x); spreads.append(np.zeros(N_DOF)); energies.append(np.nan)
                 status.append("ok")
-                self._polish_frame(polish, lik, x, t)
+                for _, offsets in polish.values():      # the start poses are the user's: kept as given
+                    offsets[t] = np.zeros((2, 2))
                 rows = self._region(cache, t, x[:N_BONES])
                 model_next = self._fit_dynamics(rows) if t == 1 else None
                 cache.set_pose(t, x[:N_BONES])
@@ -781,6 +782,13 @@ class Tracker:
         obj = Objective(lik, prior, None, x1[:N_JOINT_ANGLES], x1[:N_JOINT_ANGLES], s.weights,
                         robust_k=s.robust_k or None)
         return self._search(obj, start, None, rng)
+
+
+def own_body(body) -> bool:
+    """Whether ``body`` is a deformable model built for the person tracked (not the default body, which
+    ``pftrack track`` fits to the silhouette without ``--body``): the limbs' polish (``TrackerSettings.polish``
+    None) trusts E_lik only with it."""
+    return getattr(body, "kind", "deformable") == "deformable" and getattr(body, "source", {}).get("type") != "default"
 
 
 def fill_unobservable(mask: np.ndarray, unobservable: np.ndarray | None, body, state: np.ndarray) -> np.ndarray:

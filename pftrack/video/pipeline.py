@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -23,7 +22,7 @@ from .rate import rate_from_gait
 from .record import inputs_record, track_record
 from .silhouettes import input_silhouettes
 from .source import frame_rate, frame_rate_source, open_input
-from .track import poses_table, run_tracker
+from .track import poses_table, run_tracker, stage_settings
 
 
 def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inputs: int = 1,
@@ -62,10 +61,7 @@ def track_input(name: str, path: Path, out_dir: Path, opts: TrackOptions, n_inpu
 
     settings = TrackerSettings(**opts.settings)
     masks = input_silhouettes(name, source, opts, n_inputs, progress, fps, settings.fill_unobservable)
-    if settings.polish is None and masks.kind == "background":
-        # The limbs' polish trusts the silhouettes; segmented against a cluttered background they
-        # misled it (docs/gait_analysis.md, "The limbs' finishing pass"): given or binary masks only.
-        settings = replace(settings, polish=())
+    settings = stage_settings(settings, masks.kind)
     kind = input_kind(masks.head, opts.input_kind)
     if warn and (said := unknown_rate_warning(name, kind, fps, fps_source)):
         warn(said)

@@ -11,6 +11,19 @@ from ..posesio import PoseTable
 from .normalise import Orientation
 
 
+def stage_settings(settings, silhouettes: str):
+    """The tracker's settings for masks made as ``silhouettes`` says (run.json ``silhouettes``): ``binary``,
+    ``masks`` or ``background``.
+
+    The limbs' polish left to its default (``polish`` None) is turned off for masks segmented here against
+    a background: it trusts the silhouettes, and on the cluttered scenes it made the tracks worse
+    (docs/gait_analysis.md, "The limbs' finishing pass"). Asked for by name, it stays.
+    """
+    from dataclasses import replace
+
+    return replace(settings, polish=()) if settings.polish is None and silhouettes == "background" else settings
+
+
 def run_tracker(masks: Iterable[np.ndarray], states0: np.ndarray, db, body, settings, seed: int,
                 bar: Callable[[int], None] | None = None, unobservable: Iterable[np.ndarray] | None = None):
     """Track ``masks`` (as tracked) from ``states0``; returns the tracker's ``TrackResult``.
