@@ -167,8 +167,9 @@ def test_the_frame_after_a_reinitialisation_starts_from_it_at_rest(case, clean):
     masks[18:21] = (np.random.default_rng(0).random(masks[18:21].shape) < 0.15).astype(masks.dtype)
     seen = {}
     db, _ = case
-    # relabel off: the states must be the frame loop's own, not the track-level labels' afterwards.
-    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(coast_frames=0, relabel=False), seed=0)
+    # relabel and the limbs' polish off: the states must be the frame loop's own, not the track-level
+    # labels' or the limbs' corrections afterwards.
+    tr = Tracker(db, seq.bodies["deformable"], TrackerSettings(coast_frames=0, relabel=False, polish=()), seed=0)
     res = tr.track(iter(masks), seq.truth[:2], inspect=lambda t, obj, x0, x: seen.setdefault(t, obj))
     after = [t + 1 for t in range(2, len(masks) - 1) if res.status[t] == "reinit"]
     assert after, res.status                     # the noise frames must have forced a re-initialisation

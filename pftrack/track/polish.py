@@ -19,7 +19,7 @@ The offsets are bounded (:data:`LIMB_RANGES`) and nothing moves a limb's labels:
 decisions stand. ``TrackerSettings.polish`` names the groups.
 
 A dynamic programme over a 1-degree grid of offsets with a smoothness cost between frames did about
-as well on the tuning trials (knee curve 3.35 against 3.43 degrees) for ten times the evaluations
+as well on the tuning trials (2D knee flexion RMSE 3.35 against 3.43 degrees) for ten times the evaluations
 (docs/gait_analysis.md, "The limbs' finishing pass").
 """
 

@@ -238,7 +238,7 @@ class TrackerSettings:
     # "Unobservable pixels").
     fill_unobservable: bool = False
     # Limb groups ("legs", "arms") the silhouettes correct after the track, each limb's thigh and shin
-    # (upper arm and forearm) by a bounded offset, smooth over time, that E_lik alone chooses (track.polish):
+    # (upper arm and forearm) by the bounded offsets that E_lik alone chooses frame by frame (track.polish):
     # the local models of other people held subject 07's straight trailing knee bent; (): none. None: both
     # groups with a deformable body model built for the person (own_body), none with the default body
     # (its outline is not the person's: the pass made those tracks a little worse) or the cardboard model
@@ -294,7 +294,7 @@ class TrackResult:
     ----------
     states : (F, 16) estimates [x, v, p] (NaN where unknown)
     spread : (F, 16) posterior standard deviation (apf), NaN for the optimizer
-    energy : (F,) objective at the estimate
+    energy : (F,) objective at the estimate (the search's, before the limbs' polish)
     status : list of str, ``ok``, ``coast``, ``lost``, ``reinit`` or ``no_silhouette``
     seconds : (F,) wall time per frame
     joints : (F, 15, 2) joint positions of the estimates
