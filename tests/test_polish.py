@@ -6,6 +6,8 @@ likelihood of the silhouettes, and the tracker's pass moving nothing but the pol
 more than their ranges.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import gait_model_case
@@ -165,6 +167,8 @@ def test_the_default_polish_is_resolved_by_body(walk):
     default = default_body(150.0, "deformable", FPS)
     assert not own_body(default) and not own_body(default.scaled(1.3))
     assert Tracker(db, default).settings.polish == ()
+    annotated = replace(seq.bodies["deformable"], source={"type": "annotation", "mask": "m.png"})
+    assert not own_body(annotated) and not own_body(replace(seq.bodies["deformable"], source={}))
     motion = sample_walk(load_default_gait_model(), 3, FPS, np.random.default_rng(0))
     cardboard = render_validation_sequence(motion, holdout_shape(), FPS, kinds=("cardboard",)).bodies["cardboard"]
     assert Tracker(db, cardboard).settings.polish == ()

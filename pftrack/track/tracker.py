@@ -240,9 +240,10 @@ class TrackerSettings:
     # Limb groups ("legs", "arms") the silhouettes correct after the track, each limb's thigh and shin
     # (upper arm and forearm) by the bounded offsets that E_lik alone chooses frame by frame (track.polish):
     # the local models of other people held subject 07's straight trailing knee bent; (): none. None: both
-    # groups with a deformable body model built for the person (own_body), none with the default body
-    # (its outline is not the person's: the pass made those tracks a little worse) or the cardboard model
-    # (not measured); the video job also turns it off for the silhouettes it segments itself (clutter).
+    # groups with a deformable body built from the person's parts (own_body), none with the default body or
+    # one built from an annotated frame (their outlines are not the person's parts: the pass made those
+    # tracks worse) or the cardboard model (not measured); the video job also turns it off for the
+    # silhouettes it segments itself (clutter).
     polish: tuple[str, ...] | None = None
     polish_shrink_sd: float = 20.0    # degrees: the standard deviation of the polish offsets' size cost
 
@@ -784,11 +785,20 @@ class Tracker:
         return self._search(obj, start, None, rng)
 
 
+# Body sources whose outline is the person's, part by part (pftrack body build --from-render, the
+# experiments' bodies, build_from_part_masks): the limbs' polish trusts E_lik only with them.
+OWN_BODY_SOURCES = ("render", "part_masks")
+
+
 def own_body(body) -> bool:
-    """Whether ``body`` is a deformable model built for the person tracked (not the default body, which
-    ``pftrack track`` fits to the silhouette without ``--body``): the limbs' polish (``TrackerSettings.polish``
-    None) trusts E_lik only with it."""
-    return getattr(body, "kind", "deformable") == "deformable" and getattr(body, "source", {}).get("type") != "default"
+    """Whether ``body`` is a deformable model built for the person tracked from their parts' masks.
+
+    Not the default body (``pftrack track`` without ``--body`` fits it to the silhouette) nor a body built
+    from one annotated silhouette, whose overlapping parts it cannot separate: with both the limbs' polish
+    (``TrackerSettings.polish`` None) made the tracks worse (docs/gait_analysis.md, "The limbs' finishing pass").
+    """
+    source = getattr(body, "source", None) or {}
+    return getattr(body, "kind", "deformable") == "deformable" and source.get("type") in OWN_BODY_SOURCES
 
 
 def fill_unobservable(mask: np.ndarray, unobservable: np.ndarray | None, body, state: np.ndarray) -> np.ndarray:
