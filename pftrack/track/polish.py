@@ -85,12 +85,11 @@ def limb_offsets(lik: Callable[[np.ndarray], np.ndarray], state: np.ndarray, bon
 
     def energy(limbs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         x = np.repeat(x0[None], len(offsets), axis=0)
-        for i, (limb, o) in enumerate(zip(limbs, offsets)):
-            x[i, bones[limb]] += o
+        x[np.arange(len(offsets))[:, None], bones[limbs]] += offsets
         return weight * np.asarray(lik(x), float) + np.sum(offsets * offsets, axis=1) / shrink_sd ** 2
 
     best = np.zeros((2, 2))
-    cur = energy(np.array([0, 1]), best)
+    cur = np.repeat(energy(np.array([0]), best[:1]), 2)      # both limbs start at the estimate itself
     step = np.full(2, float(first_step))
     while np.any(step >= last_step):
         active = np.flatnonzero(step >= last_step)
